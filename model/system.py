@@ -29,13 +29,14 @@ from typing import Mapping
 
 import casadi as ca
 
-from seattune.model import controllers, damper, occupant, seat
+from seattune.model import _recursive, controllers, damper, occupant, seat
 from seattune.model._planar import perp, rot, vec
 from seattune.model._smooth import Switches
 from seattune.errors import InputError
 from seattune.model.parameters import Parameter, ParameterSet, read_parameter_values
 
 SEAT_KINDS = ("passive", "semiactive")
+DYNAMICS = ("recursive", "lagrangian")
 
 # Output channels (time-series schema of seattune.criteria plus the seat's own channels).
 OUTPUTS = (
@@ -63,10 +64,16 @@ class ModelOptions:
 
     seat: str = "passive"
     smoothing: float = 0.0  # 0: exact switches (evaluation); > 0: smooth (gradients)
+    dynamics: str = "recursive"
+    """How the occupant's accelerations are computed: ``recursive`` (the articulated-body
+    algorithm, O(n), the default) or ``lagrangian`` (the dense mass matrix of the kinetic energy
+    and a linear solve, O(n^3): kept as the independent reference the tests compare with)."""
 
     def __post_init__(self):
         if self.seat not in SEAT_KINDS:
             raise ValueError(f"seat must be one of {SEAT_KINDS}, got {self.seat!r}")
+        if self.dynamics not in DYNAMICS:
+            raise ValueError(f"dynamics must be one of {DYNAMICS}, got {self.dynamics!r}")
         if self.smoothing < 0:
             raise ValueError(f"smoothing must be >= 0, got {self.smoothing}")
 
@@ -109,7 +116,7 @@ class SeatModel:
 
     def structure_hash(self) -> str:
         """Hash of the structure (options, state and parameter names, posture) for caches."""
-        blob = json.dumps({"options": [self.options.seat, self.options.smoothing],
+        blob = json.dumps({"options": [self.options.seat, self.options.smoothing, self.options.dynamics],
                            "states": self.states, "parameters": [p.name for p in self.parameters],
                            "posture": occupant.POSTURE, "version": 1}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -217,8 +224,9 @@ class _Builder:
 
     # ---------------------------------------------------------------- energy and mass matrix
     def _mass_terms(self):
+        """Kinetic energy, and the CoG sums of the floor load and gravity (seat and occupant)."""
         p = self.p
-        T = 0
+        T_occ = 0
         Xm = 0  # sum m x_cog (for the inertial load of the floor)
         Zm = 0  # sum m z_cog (gravity)
         self.cog = {}
@@ -229,25 +237,62 @@ class _Builder:
             self.cog[segm.name] = c
             v = self._vel(c)
             w = ca.jtimes(self.rots[segm.name], self.q, self.qd)
-            T += 0.5 * m * ca.dot(v, v) + 0.5 * inertia * w ** 2
+            T_occ += 0.5 * m * ca.dot(v, v) + 0.5 * inertia * w ** 2
             Xm += m * c[0]
             Zm += m * c[1]
         # seat: pan translates on the rail; back rotates about the pivot
         m_sp, m_sb = p["seat.seatpan.mass"], p["seat.seatback.mass"]
         c_sb = self.pivot + p["seat.seatback.cog"] * self.e_sb
         v_sb = self._vel(c_sb)
-        T += 0.5 * m_sp * self.qd[0] ** 2 + 0.5 * m_sb * ca.dot(v_sb, v_sb) \
+        T_seat = 0.5 * m_sp * self.qd[0] ** 2 + 0.5 * m_sb * ca.dot(v_sb, v_sb) \
             + 0.5 * p["seat.seatback.inertia"] * self.qd[1] ** 2
-        Xm += m_sp * self.q[0] + m_sb * c_sb[0]
-        Zm += m_sb * c_sb[1]
+        Xm_seat = m_sp * self.q[0] + m_sb * c_sb[0]
+        Zm_seat = m_sb * c_sb[1]
         g = p["occupant.gravity"]
-        self.T = T
-        self.V_grav = g * Zm
-        M = ca.hessian(T, self.qd)[0]
-        h = ca.jtimes(ca.mtimes(M, self.qd), self.q, self.qd) - ca.gradient(T, self.q)
-        Q_grav = -g * ca.gradient(Zm, self.q)
-        Q_floor = -self.a_f * ca.gradient(Xm, self.q)
-        return M, h, Q_grav, Q_floor, Xm
+        self.T = T_occ + T_seat
+        self.T_seat = T_seat
+        self.V_grav = g * (Zm + Zm_seat)
+        self.Q_grav = -g * ca.gradient(Zm + Zm_seat, self.q)
+        self.Q_floor = -self.a_f * ca.gradient(Xm + Xm_seat, self.q)
+        self.power_floor = -self.a_f * ca.jtimes(Xm + Xm_seat, self.q, self.qd)  # = Q_floor . qd
+        self.Q_fields_seat = (-g * ca.gradient(Zm_seat, self.q) - self.a_f * ca.gradient(Xm_seat, self.q))[:2]
+
+    def _accelerations(self, Q_applied, contacts, Q_contacts):
+        """qdd under the applied generalized forces (elements other than the contacts, and the
+        pre-load) and the contact forces (``contacts``, or as generalized forces ``Q_contacts``);
+        the inertial load of the floor and gravity are added here. The seat block (2 DOF) is
+        always Lagrangian; the occupant uses ``options.dynamics``. The blocks couple only through
+        contact forces."""
+        qd = self.qd
+        qdd = ca.SX.zeros(self.nq)
+        self.chain = None
+        if self.o.dynamics == "lagrangian":
+            M = ca.hessian(self.T, qd)[0]
+            h = ca.jtimes(ca.mtimes(M, qd), self.q, qd) - ca.gradient(self.T, self.q)
+            rhs_q = Q_applied + Q_contacts + self.Q_grav + self.Q_floor - h
+            qdd[:2] = ca.solve(M[:2, :2], rhs_q[:2])
+            qdd[2:] = ca.solve(M[2:, 2:], rhs_q[2:])
+            return qdd
+        M_s = ca.hessian(self.T_seat, qd)[0][:2, :2]
+        h_s = (ca.jtimes(ca.mtimes(ca.hessian(self.T_seat, qd)[0], qd), self.q, qd)
+               - ca.gradient(self.T_seat, self.q))[:2]
+        qdd[:2] = ca.solve(M_s, Q_applied[:2] + self._contact_seat_forces(contacts) + self.Q_fields_seat - h_s)
+        names = [segm.name for segm in occupant.SEGMENTS]
+        external = {}
+        for segment, point, F, _, _ in contacts:
+            body = 2 + names.index(segment)
+            external[body] = external.get(body, 0) + _recursive.point_force(point, F)
+        p = self.p
+        axes = [_recursive.slider_axis(1, 0), _recursive.slider_axis(0, 1)]
+        inertias = [ca.SX.zeros(3, 3), ca.SX.zeros(3, 3)]
+        for segm in occupant.SEGMENTS:
+            axes.append(_recursive.revolute_axis(self.bases[segm.name]))
+            inertias.append(_recursive.spatial_inertia(p[f"occupant.{segm.name}.mass"],
+                                                        p[f"occupant.{segm.name}.inertia"], self.cog[segm.name]))
+        base = ca.vertcat(0, self.a_f, p["occupant.gravity"])
+        self.chain = _recursive.forward_dynamics(axes, inertias, qd[2:], Q_applied[2:], base, external)
+        qdd[2:] = self.chain.qdd
+        return qdd
 
     # ---------------------------------------------------------------- applied forces
     def _force_on(self, v_rel, F):
@@ -280,8 +325,10 @@ class _Builder:
         return vec(self.qd[0], 0) + self.qd[1] * perp(point - self.pivot)
 
     def _contacts(self):
+        """Contact forces: (occupant segment, contact point, force on the occupant, seat body,
+        relative velocity) per contact, and the normal forces by name."""
         p = self.p
-        Q = ca.SX.zeros(self.nq)
+        contacts = []
         forces = {}
         self.contact_force_vectors = {}
         for name, (segment, center0, radius, surface) in occupant.CONTACTS.items():
@@ -299,11 +346,29 @@ class _Builder:
             mu = p[f"seat.{surface}.friction"]
             ft = -mu * fn * ca.tanh(v_t / p["seat.friction.v_ref"])
             F = fn * n + ft * t_dir
-            # v_rel as written depends on qd linearly: J_v^T F is the generalized force
-            Q += self._force_on(v_rel, F)
+            contacts.append((segment, contact_pt, F, body, v_rel))
             forces[name] = fn
             self.contact_force_vectors[name] = F
-        return Q, forces
+        return contacts, forces
+
+    def _contact_generalized_forces(self, contacts):
+        """Generalized forces of the contacts: each force acts on its relative velocity, which is
+        linear in qd, so ``Q = J_v^T F`` (the form of the Lagrangian reference)."""
+        Q = ca.SX.zeros(self.nq)
+        for _, _, F, _, v_rel in contacts:
+            Q += self._force_on(v_rel, F)
+        return Q
+
+    def _contact_seat_forces(self, contacts):
+        """Generalized forces of the contacts' reactions on the seat coordinates (pan x, back
+        rotation about the pivot)."""
+        Q = ca.SX.zeros(2)
+        for _, point, F, body, _ in contacts:
+            Q[0] -= F[0]
+            if body == "back":
+                r = point - self.pivot
+                Q[1] -= r[0] * F[1] - r[1] * F[0]
+        return Q
 
     def _foam_force(self, surface, d, d_rate):
         p, sw = self.p, self.sw
@@ -409,32 +474,32 @@ class _Builder:
     # ---------------------------------------------------------------- assembly
     def build(self) -> SeatModel:
         self._kinematics()
-        M, h, Q_grav, Q_floor, _ = self._mass_terms()
-        Q_c, fn = self._contacts()
+        self._mass_terms()
+        contacts, fn = self._contacts()
+        Q_c = self._contact_generalized_forces(contacts)
         Q_b, belt_t = self._belt()
         Q_j, torques = self._joints()
         Q_s, seat_rates = self._seat_elements()
-        Q_el = Q_c + Q_b + Q_j + Q_s
+        Q_other = Q_b + Q_j + Q_s  # the elements other than the contacts
         F_mr, w = 0, 0
         rates = dict(seat_rates)
         if self.semi:
             Q_d, d_rates, F_mr, w = self._damper()
-            Q_el += Q_d
+            Q_other += Q_d
             rates.update(d_rates)
-        # pre-load making q = 0 an equilibrium at rest (see module docstring)
-        Q_pre = -ca.substitute(Q_grav + Q_c + Q_b, ca.vertcat(self.x, self.t), ca.DM.zeros(len(self.states) + 1))
-        Q_el_total = Q_el + Q_pre
-        rhs_q = Q_el_total + Q_grav + Q_floor - h
-        qdd = ca.SX.zeros(self.nq)
-        qdd[:2] = ca.solve(M[:2, :2], rhs_q[:2])
-        qdd[2:] = ca.solve(M[2:, 2:], rhs_q[2:])
+        # pre-load making q = 0 an equilibrium at rest (see module docstring); p only
+        Q_pre = -ca.substitute(self.Q_grav + Q_c + Q_b, ca.vertcat(self.x, self.t),
+                               ca.DM.zeros(len(self.states) + 1))
+        qdd = self._accelerations(Q_other + Q_pre, contacts, Q_c)
+        # power of the elements: the contacts' as sum F . v_rel (equal to Q_c . qd)
+        power_elements = ca.dot(Q_other + Q_pre, self.qd) + sum(ca.dot(F, v_rel) for *_, F, _, v_rel in contacts)
         xdot = ca.SX.zeros(len(self.states))
         xdot[: self.nq] = self.qd
         xdot[self.nq: 2 * self.nq] = qdd
         for name, r in rates.items():
             xdot[self.idx[name]] = r
-        xdot[self.idx["energy.work_floor"]] = ca.dot(Q_floor, self.qd)
-        xdot[self.idx["energy.work_elements"]] = ca.dot(Q_el_total, self.qd)
+        xdot[self.idx["energy.work_floor"]] = self.power_floor
+        xdot[self.idx["energy.work_elements"]] = power_elements
         xdot[self.idx["energy.damper_work"]] = F_mr * self.qd[0] if self.semi else \
             self._kelvin_force() * self.qd[0]
         rhs = ca.Function("rhs", [self.x, self.p_sym, self.t, self.a_f], [xdot, w],
@@ -456,8 +521,11 @@ class _Builder:
         return {"H": "pelvis", "L5S1": "pelvis", "T12L1": "lumbar", "T1": "thorax",
                 "OC": "C1", "head_cog": "head"}[point]
 
-    def _accel(self, pos, qdd):
-        """Car-frame acceleration of a point given qdd: J qdd + dJ/dt qd."""
+    def _accel(self, segment, pos, qdd):
+        """Car-frame acceleration of the point of ``segment`` now at ``pos``, given qdd."""
+        if self.chain is not None:
+            body = 2 + [s.name for s in occupant.SEGMENTS].index(segment)
+            return self.chain.point_acceleration(body, pos)
         J = ca.jacobian(pos, self.q)
         return ca.mtimes(J, qdd) + ca.jtimes(ca.mtimes(J, self.qd), self.q, self.qd)
 
@@ -468,8 +536,8 @@ class _Builder:
         g = p["occupant.gravity"]
         head_c = self.cog["head"]
         t1 = self._point("thorax", P["T1"])
-        a_head = self._accel(head_c, qdd)
-        a_t1 = self._accel(t1, qdd)
+        a_head = self._accel("head", head_c, qdd)
+        a_t1 = self._accel("thorax", t1, qdd)
         v_head = self._vel(head_c)
         # neck loads from Newton's law of the head, and of everything above T1
         f_hr = self.contact_force_vectors["head_back"]  # on the head: normal and friction
@@ -479,7 +547,7 @@ class _Builder:
         F_t1 = F_oc * 1.0
         for v in occupant.VERTEBRAE:
             m = p[f"occupant.{v}.mass"]
-            F_t1 += m * self._accel(self.cog[v], qdd) - vec(-m * self.a_f, -m * g)
+            F_t1 += m * self._accel(v, self.cog[v], qdd) - vec(-m * self.a_f, -m * g)
         th_head = self.rots["head"]
         ex_h = ca.mtimes(rot(th_head), vec(1, 0))
         ez_h = ca.mtimes(rot(th_head), vec(0, 1))

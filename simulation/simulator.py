@@ -22,7 +22,7 @@ from seattune.criteria.schema import TimeSeries
 from seattune.model.parameters import ParameterSet
 from seattune.model.system import ModelOptions, SeatModel, build_model
 from seattune.simulation import _cache
-from seattune.simulation.integrator import build_step
+from seattune.simulation.integrator import build_output_step, build_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -121,24 +121,33 @@ class Simulator:
         return cls(build_model(ModelOptions(seat=seat, smoothing=smoothing)), options)
 
     @cached_property
-    def step(self) -> ca.Function:
-        """The step function, jitted and cached on disk when ``options.jit``."""
-        step = build_step(self.model)
-        if not self.options.jit:
-            return step
-        key = f"step-{self.model.structure_hash()}"
-        return _cache.compiled(key, step)
-
-    @cached_property
     def _trajectory(self) -> ca.Function:
-        return self.step.mapaccum("trajectory", self.options.n_steps)
+        """(x0, p, U) -> (X, Y): states after, and outputs at the start of, every step."""
+        model, opts = self.model, self.options
+        step, control = build_output_step(model), model.control
+        if opts.jit:
+            step = _cache.compiled(f"output-step-{model.structure_hash()}", step)
+            control = _cache.compiled(f"control-{model.structure_hash()}", control)
+        return build_trajectory(model, opts.n_steps, opts.steps_per_control, step, control)
 
     @cached_property
-    def _outputs_map(self) -> ca.Function:
+    def _outputs(self) -> ca.Function:
         fn = self.model.output_fn
-        if self.options.jit:
-            fn = _cache.compiled(f"outputs-{self.model.structure_hash()}", fn)
-        return fn.map(self.options.n_steps + 1)
+        return _cache.compiled(f"outputs-{self.model.structure_hash()}", fn) if self.options.jit else fn
+
+    def _simulate(self, pulse, pset: ParameterSet) -> tuple[np.ndarray, np.ndarray]:
+        """States (n_states x N+1) and outputs (outputs x N+1) from T0 to the end."""
+        if self.model.options.seat == "semiactive" and pset["damper.n"] != 2.0:
+            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
+        U = pulse_inputs(pulse, self.options)
+        p = np.asarray(pset.vector(), dtype=float)
+        x0 = np.asarray(self.model.initial_state(), dtype=float)
+        X, Y = _cache.call_numpy(self._trajectory, x0, p, U)
+        X = np.hstack([x0[:, None], X])
+        t_end = self.options.n_steps * self.options.step_s
+        y_end = _cache.call_numpy(self._outputs, X[:, -1], p, t_end, pulse.acceleration(np.array([t_end]))[0],
+                                  floor_velocity(pulse, np.array([t_end]))[0])[0]
+        return X, np.hstack([Y, y_end])
 
     def parameters(self, values: Mapping[str, float] | ParameterSet | None = None) -> ParameterSet:
         if isinstance(values, ParameterSet):
@@ -148,26 +157,16 @@ class Simulator:
     def run(self, pulse, params: Mapping[str, float] | ParameterSet | None = None) -> SimulationResult:
         """Simulate ``pulse`` with ``params`` (defaults where missing) and return the time series."""
         pset = self.parameters(params)
-        if self.model.options.seat == "semiactive" and pset["damper.n"] != 2.0:
-            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
-        U = pulse_inputs(pulse, self.options)
-        p = np.asarray(pset.vector())
-        x0 = np.asarray(self.model.initial_state())
-        X = np.asarray(self._trajectory(x0, p, U))
-        X = np.hstack([x0[:, None], X])
-        finite = bool(np.all(np.isfinite(X)))
-        if not finite:
+        X, Y = self._simulate(pulse, pset)
+        if not np.all(np.isfinite(X)):
             bad = int(np.argmax(~np.all(np.isfinite(X), axis=0)))
             raise SimulationError(f"pulse {pulse.name}: non-finite state at t = {bad * self.options.step_s:.4f} s")
-        ts = timeseries_from_states(self.model, p, X, pulse, self.options.step_s,
-                                    f"seattune {self.model.options.seat} seat, pulse {pulse.name}",
-                                    self._outputs_map)
-        return SimulationResult(pulse.name, self.model.options.seat, ts, X[:, -1], finite)
+        t = np.arange(X.shape[1]) * self.options.step_s
+        channels = {"time_s": t, "sled_ax_m_s2": pulse.acceleration(t)}
+        channels.update({name: Y[i] for i, name in enumerate(self.model.outputs)})
+        ts = TimeSeries(channels, source=f"seattune {self.model.options.seat} seat, pulse {pulse.name}")
+        return SimulationResult(pulse.name, self.model.options.seat, ts, X[:, -1], True)
 
     def states(self, pulse, params=None) -> np.ndarray:
         """The full state trajectory (n_states x (N+1)), for diagnostics and energy checks."""
-        pset = self.parameters(params)
-        U = pulse_inputs(pulse, self.options)
-        x0 = np.asarray(self.model.initial_state())
-        X = np.asarray(self._trajectory(x0, np.asarray(pset.vector()), U))
-        return np.hstack([x0[:, None], X])
+        return self._simulate(pulse, self.parameters(params))[0]

@@ -51,7 +51,7 @@ def test_halving_the_step_changes_no_criterion_by_more_than_1_percent(seat, puls
     pulse = request.getfixturevalue(pulse_name)
     base = _criteria(simulator(seat).run(pulse).timeseries)
     half = Simulator(simulator(seat).model, SimulationOptions(step_s=5e-5))
-    half.step  # noqa: B018 - same structure, so the cached jitted step is reused
+    half._trajectory  # noqa: B018 - same structure, so the cached jitted functions are reused
     fine = _criteria(half.run(pulse).timeseries, every=2)  # the same 0.1 ms output grid
     errors = {k: _rel(base[k], fine[k], FLOORS[k]) for k in TABLE_A2}
     assert max(errors.values()) <= tolerance, errors
