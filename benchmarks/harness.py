@@ -112,7 +112,14 @@ def _first_simulation_seconds(cache_dir: str) -> float:
     return time.perf_counter() - t  # includes the interpreter start
 
 
-def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> float:
+def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> tuple[float, float]:
+    """(steady, wall) trials per minute of the quickstart study with ``n_jobs`` workers.
+
+    steady: finished trials over the span from the first trial's start to the last one's end,
+    from the study's own records (sampling, evaluation and storage included; the workers'
+    process start and model loading excluded: that is ``warm_start_s``). wall: over the whole
+    command, start-up included.
+    """
     from seattune.optimize._runner import run_study
     from seattune.optimize.study import load_study
 
@@ -120,8 +127,11 @@ def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> float:
     study = load_study(study_file)
     storage = str(workdir / f"bench-{n_jobs}.log")
     t = time.perf_counter()
-    run_study(study, storage_url=storage, n_trials=n_trials, n_jobs=n_jobs, progress=False)
-    return n_trials / ((time.perf_counter() - t) / 60.0)
+    ostudy = run_study(study, storage_url=storage, n_trials=n_trials, n_jobs=n_jobs, progress=False)
+    wall = n_trials / ((time.perf_counter() - t) / 60.0)
+    done = [tr for tr in ostudy.get_trials(deepcopy=False) if tr.datetime_complete is not None]
+    span = (max(tr.datetime_complete for tr in done) - min(tr.datetime_start for tr in done)).total_seconds()
+    return len(done) / (span / 60.0), wall
 
 
 def gradient_ratio(repeat: int = 2, log=print) -> float:
@@ -145,7 +155,7 @@ def gradient_ratio(repeat: int = 2, log=print) -> float:
     return both / value
 
 
-def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 12) -> dict:
+def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 40) -> dict:
     from seattune.criteria.whiplash import compute_criteria
     from seattune.pulses.library import get_pulse, library_pulses
     from seattune.simulation.batch import evaluate_pulses, simulator
@@ -175,12 +185,13 @@ def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 12) -> dict
             out[key] = None
         log(f"{key} {out[key]}")
     with tempfile.TemporaryDirectory() as tmp:
-        tpm1 = _trials_per_minute(1, workers_trials, Path(tmp))
-        tpm2 = _trials_per_minute(2, workers_trials, Path(tmp))
+        tpm1, wall1 = _trials_per_minute(1, workers_trials, Path(tmp))
+        tpm2, wall2 = _trials_per_minute(2, workers_trials, Path(tmp))
     out["trials_per_minute_1_worker"] = tpm1
     out["trials_per_minute_2_workers"] = tpm2
     out["two_workers_speedup"] = tpm2 / tpm1
-    log(f"trials/min 1 worker {tpm1:.2f}, 2 workers {tpm2:.2f}")
+    out["two_workers_speedup_wall"] = wall2 / wall1
+    log(f"trials/min 1 worker {tpm1:.2f}, 2 workers {tpm2:.2f} (wall, start-up included: {wall1:.2f}, {wall2:.2f})")
     cold = []
     for _ in range(max(1, repeat // 2)):
         with tempfile.TemporaryDirectory() as tmp:

@@ -25,6 +25,7 @@ within (SAE J211-1 Figure 1 / Table 1; ISO 6487 Figure 1 / Table 1): see its doc
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -84,9 +85,16 @@ def _odd_pad(x: np.ndarray, npad: int) -> np.ndarray:
     return np.concatenate([head, x, tail])
 
 
-def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
+@functools.lru_cache(maxsize=64)
+def _design(dt: float, cfc: float, iso: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(b, a, steady-state initial conditions for a unit input): one design per rate and class."""
+    b, a = cfc_coefficients(dt, cfc, iso=iso)
+    return b, a, lfilter_zi(b, a)
+
+
+def _one_pass(b: np.ndarray, a: np.ndarray, zi: np.ndarray, x: np.ndarray) -> np.ndarray:
     """One pass of the recursion, started in its steady state for a constant input x[0]."""
-    y, _ = lfilter(b, a, x, zi=lfilter_zi(b, a) * x[0])
+    y, _ = lfilter(b, a, x, zi=zi * x[0])
     return y
 
 
@@ -102,11 +110,11 @@ def cfc_filter(x: np.ndarray, dt: float, cfc: float, *, iso: bool = False) -> np
         raise InputError("x", f"shape {x.shape}: expected a 1-D array of at least 2 samples")
     if not np.all(np.isfinite(x)):
         raise InputError("x", "non-finite samples: expected finite numbers")
-    b, a = cfc_coefficients(dt, cfc, iso=iso)
+    b, a, zi = _design(float(dt), float(cfc), bool(iso))
     npad = pad_samples(dt, cfc)
     xp = _odd_pad(x, npad)
-    y = _one_pass(b, a, xp)
-    y = _one_pass(b, a, y[::-1])[::-1]
+    y = _one_pass(b, a, zi, xp)
+    y = _one_pass(b, a, zi, y[::-1])[::-1]
     return y[npad:npad + x.size].copy()
 
 

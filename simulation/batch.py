@@ -85,6 +85,8 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
     per pulse costs more in transfer than it saves).
     """
     params = dict(params or {})
+    if isinstance(protocol, str):
+        protocol = load_protocol(protocol)  # once, not once per pulse
     if n_jobs == 1 or len(pulses) == 1:
         return [evaluate_pulse(seat, params, p, protocol=protocol, limit_overrides=limit_overrides,
                                options=options) for p in pulses]

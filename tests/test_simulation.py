@@ -108,3 +108,29 @@ def test_smooth_model_converges_to_the_exact_one(sn16):
         errors.append(max(_rel(smooth[k], exact[k], FLOORS[k]) for k in TABLE_A2))
     assert errors[0] > errors[1] > errors[2], errors
     assert errors[2] < 0.005, errors
+
+
+def test_control_period_composition_equals_the_per_step_sampled_step(sn16):
+    """The simulator's trajectory (controller once per period, then the period's RK4 steps) is
+    the same as a mapaccum of the single step with the control update gated by the sample flag
+    (the smooth objective's composition), also for a duration that is not a whole number of
+    control periods; its outputs equal the output function on the states."""
+    import casadi as ca
+
+    from seattune.simulation.integrator import build_step
+    from seattune.simulation.simulator import pulse_inputs
+
+    opts = SimulationOptions(duration_s=0.0735, jit=False)
+    sim = Simulator(simulator("semiactive").model, opts)
+    p = np.asarray(sim.parameters(None).vector())
+    X = sim.states(sn16)
+    U = pulse_inputs(sn16, opts)
+    x0 = np.asarray(sim.model.initial_state())
+    X_ref = np.asarray(build_step(sim.model).mapaccum("traj", opts.n_steps)(x0, p, ca.DM(U)))
+    np.testing.assert_allclose(X[:, 1:], X_ref, rtol=1e-12, atol=1e-12)
+    ts = sim.run(sn16).timeseries
+    k = np.arange(0, opts.n_steps, 7)
+    k = k[k % opts.steps_per_control != 0]  # between control instants the states are the same
+    y = np.asarray(sim.model.output_fn.map(len(k))(X[:, k], p, U[0, k][None, :], U[2, k][None, :], U[5, k][None, :]))
+    for i, name in enumerate(sim.model.outputs):
+        np.testing.assert_allclose(ts[name][k], y[i], rtol=1e-9, atol=1e-9, err_msg=name)

@@ -12,7 +12,7 @@ import click
               help="Write the results (and the machine's description) to this JSON file.")
 @click.option("--repeat", type=click.IntRange(min=1), default=5, show_default=True,
               help="Timed runs per measurement after one warm-up (the median is reported).")
-@click.option("--worker-trials", type=click.IntRange(min=2), default=12, show_default=True,
+@click.option("--worker-trials", type=click.IntRange(min=2), default=40, show_default=True,
               help="Quickstart trials per worker-count for the speed-up measurement.")
 def bench(json_file, repeat, worker_trials):
     """Measure simulation, pulse-set, reference-integrator, worker and start-up timings."""
