@@ -142,7 +142,9 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     if c.no_capping:
         g.append(ca.sum1(ca.vertcat(*capped)) - 0.5)
     G = ca.vertcat(*g) if g else ca.MX.zeros(0)
-    fn = ca.Function("smooth_objective", [theta], [J, ca.gradient(J, theta), G, ca.jacobian(G, theta)],
+    # one reverse sweep with 1 + len(G) directions gives the gradient and the constraint Jacobian
+    jac = ca.jacobian(ca.vertcat(J, G), theta)
+    fn = ca.Function("smooth_objective", [theta], [J, jac[0, :].T, G, jac[1:, :]],
                      ["theta"], ["J", "dJ", "g", "dg"])
     value_fn = ca.Function("smooth_objective_value", [theta], [J], ["theta"], ["J"])
     gradient_fn = ca.Function("smooth_objective_gradient", [theta], [J, ca.gradient(J, theta)], ["theta"], ["J", "dJ"])

@@ -233,8 +233,11 @@ def test_ad_gradient_of_the_smooth_objective_matches_central_differences(tmp_pat
     for j in range(2):
         e = np.zeros(2)
         e[j] = h
-        fd = (float(obj.fn(x0 + e)[0]) - float(obj.fn(x0 - e)[0])) / (2 * h)
+        plus, minus = obj(x0 + e), obj(x0 - e)
+        fd = (plus[0] - minus[0]) / (2 * h)
         assert dJ[j] == pytest.approx(fd, rel=2e-3), (j, dJ[j], fd)
+        fd_g = (plus[2] - minus[2]) / (2 * h)
+        np.testing.assert_allclose(dg[:, j], fd_g, rtol=5e-3, atol=1e-6 * max(1.0, np.max(np.abs(fd_g))))
     # tightening the smoothing brings the smooth objective towards the exact one
     exact = problem.evaluate({"control.Kv": 250.0, "control.K_MR": 0.005}).values[0]
     tighter = float(build_smooth_objective(problem, x0, 0.3, jit=False).fn(x0)[0])
