@@ -223,15 +223,15 @@ def _forward_flow(z0, r, a_p, k_p, a_m, k_m, sw: Switches):
     """
     # z0 >= 0: c+ throughout.
     zp0 = ca.fmax(z0, -0.5 * a_p)                       # guard only (branch not taken there)
-    z_pos = _moebius(zp0, ca.tanh(k_p * r), a_p)
+    z_pos = _moebius(zp0, sw.tanh(k_p * r), a_p)
     # z0 < 0: c- until z reaches 0 after stroke r0, then c+ from 0 for the remainder.
     zn0 = ca.fmax(z0, -_Z_NEG_MAX * a_m)                # guard: |z0| < a_m holds physically
-    z_neg = _moebius(zn0, ca.tanh(k_m * r), a_m)        # c- flow (finite for every r >= 0)
+    z_neg = _moebius(zn0, sw.tanh(k_m * r), a_m)        # c- flow (finite for every r >= 0)
     q = ca.fmin(sw.pos(-zn0, Z_SCALE) / a_m, _ATANH_MAX)
     r0 = ca.atanh(q) / k_m                              # stroke to reach z = 0 (>= 0)
     # Taken only where r > r0; for r < r0 it is finite (negative), and near the crossing it
     # agrees with z_neg to first order (both ~ delta*(r - r0)), so a smooth blend is accurate.
-    z_cross = a_p * ca.tanh(k_p * (r - r0))
+    z_cross = a_p * sw.tanh(k_p * (r - r0))
     z_from_neg = sw.select(-z_neg, z_neg, z_cross, Z_SCALE)
     return sw.select(z0, z_pos, z_from_neg, Z_SCALE)
 

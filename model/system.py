@@ -344,7 +344,7 @@ class _Builder:
             t_dir = perp(n)
             v_t = ca.dot(v_rel, t_dir)
             mu = p[f"seat.{surface}.friction"]
-            ft = -mu * fn * ca.tanh(v_t / p["seat.friction.v_ref"])
+            ft = -mu * fn * self.sw.tanh(v_t / p["seat.friction.v_ref"])
             F = fn * n + ft * t_dir
             contacts.append((segment, contact_pt, F, body, v_rel))
             forces[name] = fn
@@ -374,7 +374,7 @@ class _Builder:
         p, sw = self.p, self.sw
         dp = sw.pos(d, 1e-3)
         f_el = p[f"seat.{surface}.k"] * dp + p[f"seat.{surface}.k_bottom"] * sw.pos(d - p[f"seat.{surface}.depth"], 1e-3) ** 2
-        loading = ca.tanh(d_rate / p["seat.foam.v_ref"])  # always smooth: hysteresis switch
+        loading = sw.tanh(d_rate / p["seat.foam.v_ref"])  # always smooth: hysteresis switch
         # contact damping ramps in over the first DAMPING_RAMP_M of penetration, so the force is
         # continuous at contact onset (a jump would make the fixed-step error first order there)
         ramp = sw.clip(d / DAMPING_RAMP_M, 0, 1, 0.01)
