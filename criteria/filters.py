@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter, lfilter_zi
 
 from seattune.errors import InputError
 
@@ -88,12 +87,16 @@ def _odd_pad(x: np.ndarray, npad: int) -> np.ndarray:
 @functools.lru_cache(maxsize=64)
 def _design(dt: float, cfc: float, iso: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(b, a, steady-state initial conditions for a unit input): one design per rate and class."""
+    from scipy.signal import lfilter_zi  # scipy.signal takes ~0.9 s to import: only when filtering
+
     b, a = cfc_coefficients(dt, cfc, iso=iso)
     return b, a, lfilter_zi(b, a)
 
 
 def _one_pass(b: np.ndarray, a: np.ndarray, zi: np.ndarray, x: np.ndarray) -> np.ndarray:
     """One pass of the recursion, started in its steady state for a constant input x[0]."""
+    from scipy.signal import lfilter
+
     y, _ = lfilter(b, a, x, zi=zi * x[0])
     return y
 
