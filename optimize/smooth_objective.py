@@ -2,9 +2,10 @@
 AD gradients through the whole simulation and over the pulse set (reverse mode).
 
 Pipeline per pulse, all symbolic in the design variables theta (internal coordinates: log10 for
-log-scale variables): the smooth model's trajectory (``mapaccum`` of the step), its output
-channels, the CFC filters (each an exact linear map, the matrix of ``cfc_filter`` itself,
-entries below 1e-10 of the largest dropped), the criteria with every maximum a log-sum-exp with
+log-scale variables): the smooth model's trajectory and output channels (the simulator's
+composition, :func:`~seattune.simulation.integrator.build_trajectory`), the CFC filters (each
+an exact linear map, the matrix of ``cfc_filter`` itself, entries below 1e-10 of the largest
+dropped), the criteria with every maximum a log-sum-exp with
 temperature ``eps * scale``, and the Euro NCAP score with smooth sliding scales, capping and
 deduction. Choices: the time windows that depend on the first head-restraint contact (the NIC
 window, the rebound window) and HrCt are taken from the exact model at the start point and held
@@ -26,7 +27,7 @@ from seattune.criteria.whiplash import compute_criteria, contact_window
 from seattune.optimize.problem import TuningProblem
 from seattune.scoring.euroncap import load_protocol
 from seattune.simulation.batch import DEFAULT_PROTOCOL
-from seattune.simulation.integrator import build_step
+from seattune.simulation.integrator import build_output_step, build_trajectory
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
 
 SCALES = {"NIC": 1.0, "Nkm": 0.01, "vr": 0.05, "Fsh_pos": 5.0, "Fsh_neg": 5.0, "Ftn": 10.0, "MyU": 0.5,
@@ -92,22 +93,20 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
         value = 10 ** theta[j] if v.log else theta[j]
         p[names.index(v.name)] = value
     design0 = {v.name: v.from_internal(x) for v, x in zip(variables, theta0)}
-    step = build_step(model)
+    step, control = build_output_step(model), model.control
     if jit:
-        step = _jit_with_reverse(step)
-    traj = step.mapaccum("trajectory", options.n_steps)
-    outmap = model.output_fn.map(options.n_steps + 1)
+        step, control = _jit_with_reverse(step), _jit_with_reverse(control)
+    traj = build_trajectory(model, options.n_steps, options.steps_per_control, step, control)
     protocol = load_protocol(DEFAULT_PROTOCOL)
     scores, capping, packaging, xsp, rot_high, capped = [], [], [], [], [], []
     x0 = ca.DM(model.initial_state())
     exact_evs = problem.evaluate(design0).pulses
     for pulse, ev in zip(problem.pulses, exact_evs):
         U = pulse_inputs(pulse, options)
-        X = ca.horzcat(x0, traj(x0, p, ca.DM(U)))
-        t = np.arange(options.n_steps + 1) * options.step_s
-        a_f = pulse.acceleration(t)
-        v_f = floor_velocity(pulse, t)
-        Y = outmap(X, p, ca.DM(t).T, ca.DM(a_f).T, ca.DM(v_f).T)
+        X, Y = traj(x0, p, ca.DM(U))
+        t_end = options.n_steps * options.step_s
+        y_end = model.output_fn(X[:, -1], p, t_end, pulse.acceleration(t_end), floor_velocity(pulse, t_end)[0])
+        Y = ca.horzcat(Y, y_end)
         ch = {n: Y[i, :] for i, n in enumerate(model.outputs)}
         ts_exact = sim_exact.run(pulse, problem.parameters(design0)).timeseries
         crit = _smooth_criteria(ch, ts_exact, options.step_s, eps)

@@ -10,6 +10,7 @@ of integration options, then runs any pulse with any parameter set:
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -115,6 +116,7 @@ class Simulator:
     def __init__(self, model: SeatModel, options: SimulationOptions | None = None):
         self.model = model
         self.options = options or SimulationOptions()
+        self._inputs_cache: dict = {}
 
     @classmethod
     def for_seat(cls, seat: str, *, smoothing: float = 0.0, options: SimulationOptions | None = None) -> "Simulator":
@@ -139,15 +141,27 @@ class Simulator:
         """States (n_states x N+1) and outputs (outputs x N+1) from T0 to the end."""
         if self.model.options.seat == "semiactive" and pset["damper.n"] != 2.0:
             raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
-        U = pulse_inputs(pulse, self.options)
+        U, end_inputs = self._pulse_inputs(pulse)
         p = np.asarray(pset.vector(), dtype=float)
         x0 = np.asarray(self.model.initial_state(), dtype=float)
         X, Y = _cache.call_numpy(self._trajectory, x0, p, U)
         X = np.hstack([x0[:, None], X])
-        t_end = self.options.n_steps * self.options.step_s
-        y_end = _cache.call_numpy(self._outputs, X[:, -1], p, t_end, pulse.acceleration(np.array([t_end]))[0],
-                                  floor_velocity(pulse, np.array([t_end]))[0])[0]
+        y_end = _cache.call_numpy(self._outputs, X[:, -1], p, *end_inputs)[0]
         return X, np.hstack([Y, y_end])
+
+    def _pulse_inputs(self, pulse):
+        """The step inputs of ``pulse`` and (t, a_f, v_f) at the end, kept per pulse content (a
+        study runs the same pulses thousands of times; pulse arrays are read-only)."""
+        key = (pulse.name, hashlib.blake2b(pulse.time_s.tobytes() + pulse.accel_m_s2.tobytes(), digest_size=16).digest())
+        cached = self._inputs_cache.get(key)
+        if cached is None:
+            t_end = self.options.n_steps * self.options.step_s
+            end = (t_end, pulse.acceleration(np.array([t_end]))[0], floor_velocity(pulse, np.array([t_end]))[0])
+            cached = (pulse_inputs(pulse, self.options), end)
+            if len(self._inputs_cache) >= 64:
+                self._inputs_cache.clear()
+            self._inputs_cache[key] = cached
+        return cached
 
     def parameters(self, values: Mapping[str, float] | ParameterSet | None = None) -> ParameterSet:
         if isinstance(values, ParameterSet):
