@@ -8,9 +8,11 @@ never user input. A corrupt or stale entry is rebuilt.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
+import platform
 import shutil
 import tempfile
 from pathlib import Path
@@ -22,8 +24,13 @@ from seattune import _io
 
 log = logging.getLogger(__name__)
 
-JIT_FLAGS = ("-O3",)
-"""-O3 over -O1: 17 % faster simulations for a few seconds more compile time (benchmark harness)."""
+JIT_FLAGS = ("-O2", "-march=native")
+"""Measured on the 2-core CI machine (one semiactive pulse, best of 60): -O1 14.6 ms, -O2 14.4,
+-O3 17.3, -O2 -march=native 13.0. Native code is tied to the CPU, so the CPU's signature is part
+of every cache key (a cache folder shared by different machines stays correct)."""
+
+FALLBACK_FLAGS = ("-O2",)
+"""Used where the compiler rejects ``-march=native``."""
 
 
 def cache_dir() -> Path:
@@ -39,22 +46,48 @@ def compiled(key: str, fn: ca.Function) -> ca.Function:
     if not compiler_available():
         log.warning("no C compiler found: running %s in CasADi's virtual machine (slower)", fn.name())
         return fn
-    digest = hashlib.sha256((key + fn.serialize() + ca.__version__ + " ".join(JIT_FLAGS)).encode()).hexdigest()[:20]
-    path = cache_dir() / f"{fn.name()}-{digest}.casadi"
+    blob = key + fn.serialize() + ca.__version__ + " ".join(JIT_FLAGS) + cpu_signature()
+    path = cache_dir() / f"{fn.name()}-{hashlib.sha256(blob.encode()).hexdigest()[:20]}.casadi"
     if path.exists():
         try:
             return ca.Function.deserialize(path.read_text())
         except Exception as exc:  # noqa: BLE001 - any failure means: rebuild
             log.warning("cache entry %s unreadable (%s): rebuilding", path, exc)
     log.info("compiling %s (%d instructions); cached in %s", fn.name(), fn.n_instructions(), path)
-    sx_in = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    jitted = ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(),
-                         {"jit": True, "compiler": "shell", "jit_serialize": "embed", "cse": True,
-                          "jit_name": f"seattune_{fn.name()}",
-                          "jit_options": {"flags": list(JIT_FLAGS), "verbose": False,
-                                          "directory": tempfile.mkdtemp(prefix="seattune-jit-") + os.sep}})
+    try:
+        jitted = _jit(fn, JIT_FLAGS)
+    except RuntimeError as exc:
+        log.warning("compiling with %s failed (%s): retrying with %s", " ".join(JIT_FLAGS),
+                    str(exc).splitlines()[0][:200], " ".join(FALLBACK_FLAGS))
+        jitted = _jit(fn, FALLBACK_FLAGS)
     _io.write_text(path, jitted.serialize())
     return jitted
+
+
+def _jit(fn: ca.Function, flags) -> ca.Function:
+    sx_in = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    return ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(),
+                       {"jit": True, "compiler": "shell", "jit_serialize": "embed", "cse": True,
+                        "jit_name": f"seattune_{fn.name()}",
+                        "jit_options": {"flags": list(flags), "verbose": False,
+                                        "directory": tempfile.mkdtemp(prefix="seattune-jit-") + os.sep}})
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_signature() -> str:
+    """The machine architecture and the CPU's model and feature flags (what -march=native
+    compiles for)."""
+    parts = [platform.machine()]
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    parts.append(line.strip())
+                if line.strip() == "":
+                    break  # the first processor is enough
+    except OSError:
+        parts.append(platform.processor())
+    return "\n".join(parts)
 
 
 def call_numpy(fn: ca.Function, *args) -> list[np.ndarray]:
