@@ -1,24 +1,43 @@
 """Running a study with Optuna: storage, samplers, resume, workers, failed trials.
 
 Storage: by default a journal file ``results/<study>/journal.log`` (Optuna's JournalStorage
-with a file backend, documented as safe for several processes on one host); any other Optuna
-storage URL works (``sqlite:///...`` for one process, ``postgresql://...`` for workers on
-several machines). Runs resume: the same command loads the study, marks trials left RUNNING by a
-killed run as FAIL (journal storages have no heartbeat; the RDB storages use Optuna's heartbeat
-instead), and continues with the same sampler kind and a seed derived from the study seed and
-the number of trials already there, so a resumed run never repeats the proposals of the first.
+with a file backend: zero set-up, for the worker processes of one command on one host); any
+other Optuna storage URL works (``sqlite:///...`` for one process, ``postgresql://...`` for
+several commands on one or several machines). Workers: ``--n-jobs`` spawned processes, or
+threads of the client when the pulses go to a Dask cluster (``client``); each worker runs the
+trial loop of :mod:`seattune.optimize._loop`, which keeps the study's trial count exact across
+every worker (:mod:`seattune.optimize._budget`).
+
+Stale trials: on PostgreSQL and MySQL every running trial records a heartbeat (default every
+10 s); a trial whose heartbeat is older than the grace period (default 30 s) belongs to a dead
+worker, and the next worker to ask for a trial marks it FAIL and re-queues its parameters once
+(Optuna's ``RetryFailedTrialCallback``). A journal or SQLite file has no heartbeat: there a run
+marks the trials left RUNNING by a killed run FAIL when it starts, which is safe only because a
+run holds that file alone (a second command on the same file is refused). Runs resume: the same
+command loads the study and continues; each worker that joins the study gets the next ordinal k
+and seeds its sampler with ``seed + 104729 k``: a serial run is reproducible, no two workers
+propose alike, and a resumed run never repeats the proposals of the first.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import logging
 import multiprocessing as mp
+import os
+import re
+import socket
 import time
+import warnings
 from pathlib import Path
 
 import optuna
 from optuna.trial import TrialState
 
+from seattune.errors import InputError
+from seattune.optimize._budget import BudgetLock, has_room, join
+from seattune.optimize._loop import heartbeat_interval, run_trials
 from seattune.optimize.problem import TrialFailed, TuningProblem
 from seattune.optimize.study import StudyDefinition, load_study
 
@@ -32,18 +51,63 @@ def default_storage_url(study: StudyDefinition, results_dir: Path) -> str:
     return str((results_dir / study.name / "journal.log").resolve())
 
 
-def open_storage(url: str, *, heartbeat: bool = True):
-    """An Optuna storage for ``url``: a path (journal file), or an RDB URL."""
+def redact(url: str) -> str:
+    """``url`` with its password (if any) replaced by ``***``, for messages and logs."""
+    return re.sub(r"(://[^:/@]*:)[^@]*@", r"\1***@", url)
+
+
+def open_storage(url: str, *, heartbeat: bool = True, heartbeat_interval_s: int | None = None,
+                 grace_period_s: int | None = None):
+    """An Optuna storage for ``url``: a path (journal file), or an RDB URL. PostgreSQL and MySQL
+    storages get the heartbeat (``heartbeat=False``: read-only use) and the retry of stale trials."""
     if "://" not in url:
         from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock, JournalStorage
 
         Path(url).parent.mkdir(parents=True, exist_ok=True)
         return JournalStorage(JournalFileBackend(url, lock_obj=JournalFileOpenLock(url)))
-    if url.startswith(("postgresql", "mysql")) and heartbeat:
-        return optuna.storages.RDBStorage(url, heartbeat_interval=HEARTBEAT_INTERVAL_S,
-                                          grace_period=GRACE_PERIOD_S,
-                                          failed_trial_callback=optuna.storages.RetryFailedTrialCallback(max_retry=1))
-    return optuna.storages.RDBStorage(url)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            kwargs = {}
+            if url.startswith(("postgresql", "mysql")) and heartbeat:
+                # Optuna >= 4.9 names it RetryHeartbeatStaleTrialCallback (the old name warns)
+                retry = getattr(optuna.storages, "RetryHeartbeatStaleTrialCallback", None)
+                if retry is None:
+                    kwargs["failed_trial_callback"] = optuna.storages.RetryFailedTrialCallback(max_retry=1)
+                else:
+                    kwargs["heartbeat_stale_trial_callback"] = retry(max_retry=1)
+                kwargs.update(heartbeat_interval=heartbeat_interval_s or HEARTBEAT_INTERVAL_S,
+                              grace_period=grace_period_s or GRACE_PERIOD_S)
+            return optuna.storages.RDBStorage(url, **kwargs)
+    except ModuleNotFoundError as exc:
+        raise InputError("--storage", f"{redact(url)}: the database driver {exc.name!r} is not installed "
+                                      "(for PostgreSQL: pip install 'seattune[distributed]')") from None
+    except Exception as exc:  # SQLAlchemy's errors: a bad URL, a server that does not answer, a refused login
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError("--storage", f"{redact(url)}: cannot open the storage: {redact(first)}") from None
+
+
+@contextlib.contextmanager
+def sole_run(storage_url: str):
+    """Hold a journal or SQLite file for this run alone: failing the trials left RUNNING there is
+    safe only while no other command works on it. RDB servers need no such hold (heartbeat)."""
+    if "://" in storage_url and not storage_url.startswith("sqlite:///"):
+        yield
+        return
+    path = Path(storage_url if "://" not in storage_url else storage_url[len("sqlite:///"):])
+    lock = path.with_name(path.name + ".run-lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a+b") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError("--storage", f"{storage_url}: another `seattune tune` is running on this file; "
+                                          "use --n-jobs for more processes, or a postgresql:// storage for several "
+                                          "commands") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def make_sampler(study: StudyDefinition, seed: int):
@@ -73,7 +137,8 @@ def create_or_load(study: StudyDefinition, storage) -> optuna.Study:
 
 
 def fail_stale_trials(ostudy: optuna.Study) -> int:
-    """Mark trials left RUNNING (by a killed run) as FAIL. Call only while no worker runs."""
+    """Mark trials left RUNNING (by a killed run) as FAIL. Only for storages without a heartbeat,
+    and only while no worker runs (:func:`sole_run`): it cannot tell a live trial from a dead one."""
     n = 0
     for t in ostudy.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         ostudy._storage.set_trial_user_attr(t._trial_id, "error", "left RUNNING by an interrupted run")
@@ -122,57 +187,96 @@ def make_objective(study: StudyDefinition, problem: TuningProblem):
     return objective
 
 
-def _worker(study_file: str, storage_url: str, n_trials: int | None, timeout_s: float | None,
-            seed: int, total_trials: int | None, progress: bool, verbosity: int | None = None) -> None:
+def _work(study: StudyDefinition, storage_url: str, total: int | None, timeout_s: float | None,
+          heartbeat: tuple, progress: bool, client=None) -> int:
+    """One worker: join the study, seed the sampler from the worker's ordinal, run trials."""
+    storage = open_storage(storage_url, heartbeat_interval_s=heartbeat[0], grace_period_s=heartbeat[1])
+    ostudy = create_or_load(study, storage)
+    lock = BudgetLock(storage_url, storage, study.name)
+    k = join(ostudy, lock)
+    ostudy.sampler = make_sampler(study, study.seed + 104729 * k)
+    problem = TuningProblem(study, client=client)
+    on_trial = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=len(ostudy.get_trials(deepcopy=False)), unit="trial")
+
+        def on_trial(s):
+            bar.n = len(s.get_trials(deepcopy=False))
+            bar.set_postfix_str(_best_text(s))
+            bar.refresh()
+    try:
+        return run_trials(ostudy, make_objective(study, problem), storage=storage, lock=lock, total=total,
+                          timeout_s=timeout_s, worker=f"{socket.gethostname()}:{os.getpid()}/{k}",
+                          catch=(TrialFailed,), on_trial=on_trial)
+    finally:
+        if progress:
+            bar.close()
+
+
+def _worker(study_file: str, storage_url: str, total: int | None, timeout_s: float | None, heartbeat: tuple,
+            verbosity: int | None = None) -> None:
+    """A spawned worker process."""
     if verbosity is not None:  # spawned workers start with Optuna's default verbosity
         optuna.logging.set_verbosity(verbosity)
-    study = load_study(study_file)
-    storage = open_storage(storage_url)
-    ostudy = create_or_load(study, storage)
-    ostudy.sampler = make_sampler(study, seed)
-    problem = TuningProblem(study)
-    callbacks = []
-    if total_trials is not None:
-        callbacks.append(optuna.study.MaxTrialsCallback(total_trials, states=None))
-    ostudy.optimize(make_objective(study, problem), n_trials=n_trials, timeout=timeout_s,
-                    catch=(TrialFailed,), callbacks=callbacks, show_progress_bar=progress,
-                    gc_after_trial=False)
+    _work(load_study(study_file), storage_url, total, timeout_s, heartbeat, progress=False)
 
 
 def run_study(study: StudyDefinition, *, storage_url: str, n_trials: int | None = None,
-              timeout_s: float | None = None, n_jobs: int = 1, progress: bool = True) -> optuna.Study:
-    """Run (or resume) ``study`` until ``n_trials`` trials exist in total or ``timeout_s`` passes."""
-    storage = open_storage(storage_url)
-    ostudy = create_or_load(study, storage)
-    fail_stale_trials(ostudy)
-    existing = len(ostudy.trials)
-    total = n_trials if n_trials is not None else study.n_trials
-    timeout = timeout_s if timeout_s is not None else study.timeout_s
-    ostudy.set_user_attr("study_file", str(study.path))
-    ostudy.set_user_attr("study_file_sha256", study.file_sha256)
-    ostudy.set_user_attr("seed", study.seed)
-    ostudy.set_user_attr("objectives", [o.label for o in study.objectives])
-    if existing == 0 and study.start_from_paper:
-        ostudy.enqueue_trial(paper_design(study), user_attrs={"origin": "paper"})
-    remaining = None if total is None else max(0, total - existing)
-    if remaining == 0:
-        log.info("study %s already has %d trials", study.name, existing)
-        return ostudy
-    seed = study.seed + 7919 * existing  # a resumed run continues with new, reproducible proposals
-    if n_jobs == 1:
-        _worker(str(study.path), storage_url, remaining, timeout, seed, total, progress)
-    else:
-        ctx = mp.get_context("spawn")
-        procs = []
-        for k in range(n_jobs):
-            share = None if remaining is None else remaining // n_jobs + (1 if k < remaining % n_jobs else 0)
-            procs.append(ctx.Process(target=_worker, args=(str(study.path), storage_url, share, timeout,
-                                                           seed + 104729 * k, total, False,
-                                                           optuna.logging.get_verbosity())))
-        for p in procs:
-            p.start()
-        _watch(ostudy, procs, total, progress)
+              timeout_s: float | None = None, n_jobs: int = 1, progress: bool = True,
+              heartbeat_interval_s: int | None = None, grace_period_s: int | None = None,
+              client=None) -> optuna.Study:
+    """Run (or resume) ``study`` until it holds ``n_trials`` trials in total (default: the study
+    file's budget), counted over every worker on the storage, or until ``timeout_s`` passes.
+
+    ``n_jobs`` workers: spawned processes, or with a Dask ``client`` threads of this process
+    that send each trial's pulses to the cluster. Several such commands (on several machines)
+    may run on one PostgreSQL storage at once."""
+    heartbeat = (heartbeat_interval_s, grace_period_s)
+    storage = open_storage(storage_url, heartbeat_interval_s=heartbeat_interval_s, grace_period_s=grace_period_s)
+    with sole_run(storage_url):
+        ostudy = create_or_load(study, storage)
+        if heartbeat_interval(storage) is None:
+            fail_stale_trials(ostudy)
+        total = n_trials if n_trials is not None else study.n_trials
+        timeout = timeout_s if timeout_s is not None else study.timeout_s
+        ostudy.set_user_attr("study_file", str(study.path))
+        ostudy.set_user_attr("study_file_sha256", study.file_sha256)
+        ostudy.set_user_attr("seed", study.seed)
+        ostudy.set_user_attr("objectives", [o.label for o in study.objectives])
+        lock = BudgetLock(storage_url, storage, study.name)
+        with lock.held():
+            if not ostudy.get_trials(deepcopy=False) and study.start_from_paper:
+                ostudy.enqueue_trial(paper_design(study), user_attrs={"origin": "paper"})
+            room = has_room(ostudy, total)
+        if not room:
+            log.info("study %s already has its %d trials", study.name, total)
+        elif client is not None:
+            _in_threads(study, storage_url, total, timeout, heartbeat, n_jobs, progress, client)
+        elif n_jobs == 1:
+            _work(study, storage_url, total, timeout, heartbeat, progress)
+        else:
+            ctx = mp.get_context("spawn")
+            procs = [ctx.Process(target=_worker, args=(str(study.path), storage_url, total, timeout, heartbeat,
+                                                       optuna.logging.get_verbosity())) for _ in range(n_jobs)]
+            for p in procs:
+                p.start()
+            _watch(ostudy, procs, total, progress)
     return optuna.load_study(study_name=study.name, storage=storage)
+
+
+def _in_threads(study, storage_url, total, timeout, heartbeat, n_jobs, progress, client) -> None:
+    """``n_jobs`` trial loops in this process (each trial's pulses run on the Dask cluster)."""
+    if n_jobs == 1:
+        _work(study, storage_url, total, timeout, heartbeat, progress, client)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(n_jobs) as pool:
+        for f in [pool.submit(_work, study, storage_url, total, timeout, heartbeat, False, client)
+                  for _ in range(n_jobs)]:
+            f.result()
 
 
 def _watch(ostudy, procs, total, progress) -> None:

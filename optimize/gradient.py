@@ -16,7 +16,8 @@ import numpy as np
 import optuna
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
 
-from seattune.optimize._runner import create_or_load, fail_stale_trials, open_storage, paper_design
+from seattune.optimize._loop import heartbeat_interval
+from seattune.optimize._runner import create_or_load, fail_stale_trials, open_storage, paper_design, sole_run
 from seattune.optimize.problem import TuningProblem
 from seattune.optimize.smooth_objective import build_smooth_objective
 from seattune.optimize.study import StudyDefinition
@@ -57,7 +58,9 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
         raise ValueError("gradient-based tuning needs continuous (float) design variables")
     storage = open_storage(storage_url)
     ostudy = create_or_load(study, storage)
-    fail_stale_trials(ostudy)
+    if heartbeat_interval(storage) is None:  # with a heartbeat, live workers' trials must stay RUNNING
+        with sole_run(storage_url):
+            fail_stale_trials(ostudy)
     design, origin = start_point(study, ostudy, hybrid)
     problem = TuningProblem(study)
     x = np.array([v.to_internal(min(max(design[v.name], v.lower), v.upper)) for v in study.variables])

@@ -68,9 +68,10 @@ class Evaluation:
 class TuningProblem:
     """Objectives and constraints of a study as a function of the design variables."""
 
-    def __init__(self, study: StudyDefinition, n_jobs: int = 1):
+    def __init__(self, study: StudyDefinition, n_jobs: int = 1, client=None):
         self.study = study
         self.n_jobs = n_jobs
+        self.client = client  # a dask.distributed.Client: the pulses run on its cluster
         self.pulses = resolve_pulses(study.pulse_set)
         w = []
         for p in self.pulses:
@@ -97,7 +98,8 @@ class TuningProblem:
         return {**self.study.fixed, **design}
 
     def evaluate(self, design: Mapping[str, float]) -> Evaluation:
-        evs = evaluate_pulses(self.study.seat, self.parameters(design), self.pulses, n_jobs=self.n_jobs)
+        where = {"client": self.client} if self.client is not None else {"n_jobs": self.n_jobs}
+        evs = evaluate_pulses(self.study.seat, self.parameters(design), self.pulses, **where)
         failed = [ev for ev in evs if not ev.ok]
         if failed:
             raise TrialFailed("; ".join(f"{ev.pulse}: {ev.error}" for ev in failed))

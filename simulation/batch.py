@@ -2,12 +2,15 @@
 
 This is the unit of work every study repeats. Worker processes keep one compiled
 :class:`~seattune.simulation.simulator.Simulator` per model structure (``_SIMULATORS``), so a
-model is compiled or loaded from the disk cache once per process, not once per task.
+model is compiled or loaded from the disk cache once per process, not once per task: joblib's
+worker processes and a Dask cluster's workers alike, since their tasks are the module-level
+:func:`_evaluate_chunk`.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -23,6 +26,7 @@ log = logging.getLogger(__name__)
 DEFAULT_PROTOCOL = "kaya2024"
 
 _SIMULATORS: dict[tuple, Simulator] = {}
+_BUILDING = threading.Lock()  # a Dask worker with several threads builds each simulator once
 
 
 def simulator(seat: str, smoothing: float = 0.0, options: SimulationOptions | None = None) -> Simulator:
@@ -30,7 +34,9 @@ def simulator(seat: str, smoothing: float = 0.0, options: SimulationOptions | No
     options = options or SimulationOptions()
     key = (seat, smoothing, options)
     if key not in _SIMULATORS:
-        _SIMULATORS[key] = Simulator.for_seat(seat, smoothing=smoothing, options=options)
+        with _BUILDING:
+            if key not in _SIMULATORS:
+                _SIMULATORS[key] = Simulator.for_seat(seat, smoothing=smoothing, options=options)
     return _SIMULATORS[key]
 
 
@@ -78,20 +84,28 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
                     protocol: Protocol | str = DEFAULT_PROTOCOL,
                     limit_overrides: Mapping[str, str] | None = None,
                     options: SimulationOptions | None = None,
-                    n_jobs: int = 1) -> list[PulseEvaluation]:
-    """Evaluate ``params`` on every pulse; ``n_jobs > 1`` splits the pulses over processes.
+                    n_jobs: int = 1, client=None) -> list[PulseEvaluation]:
+    """Evaluate ``params`` on every pulse; ``n_jobs > 1`` splits the pulses over processes, a
+    ``dask.distributed.Client`` over the threads of its cluster's workers.
 
-    The pulses are split into ``n_jobs`` chunks (one task per worker, not one per pulse: a task
-    per pulse costs more in transfer than it saves).
+    The pulses are split into one chunk per worker (process or Dask worker thread), not one
+    task per pulse: a task per pulse costs more in transfer than it saves.
     """
     params = dict(params or {})
+    proto_name = protocol if isinstance(protocol, str) else protocol.path
+    if client is not None:
+        n = max(1, min(len(pulses), sum(client.nthreads().values())))
+        chunks = [list(pulses[i::n]) for i in range(n)]
+        futures = [client.submit(_evaluate_chunk, seat, params, chunk, proto_name, limit_overrides, options,
+                                 pure=False) for chunk in chunks]
+        by_name = {ev.pulse: ev for part in client.gather(futures) for ev in part}
+        return [by_name[p.name] for p in pulses]
     if n_jobs == 1 or len(pulses) == 1:
         return [evaluate_pulse(seat, params, p, protocol=protocol, limit_overrides=limit_overrides,
                                options=options) for p in pulses]
     from joblib import Parallel, delayed
 
     chunks = [list(pulses[i::n_jobs]) for i in range(n_jobs)]
-    proto_name = protocol if isinstance(protocol, str) else protocol.path
     out = Parallel(n_jobs=n_jobs)(delayed(_evaluate_chunk)(seat, params, chunk, proto_name,
                                                            limit_overrides, options) for chunk in chunks)
     by_name = {ev.pulse: ev for part in out for ev in part}

@@ -29,6 +29,7 @@ _COMMANDS = [
     ("pareto", "pareto"),
     ("export", "export"),
     ("bench", "bench"),
+    ("bench_storage", "bench_storage"),
 ]
 
 

@@ -22,7 +22,18 @@ STORAGE = click.option("--storage", default=None,
 @click.option("--timeout", "timeout_s", type=click.FloatRange(min=1.0), default=None,
               help="Stop starting trials after this many seconds.")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Worker processes on one storage (each compiles or loads the model once).")
+              help="Workers of this command: processes (each compiles or loads the model once), or with "
+                   "--backend dask trials in flight at once.")
+@click.option("--backend", type=click.Choice(["processes", "dask"]), default="processes", show_default=True,
+              help="Where trials are evaluated: local worker processes, or the workers of a Dask cluster "
+                   "(each trial's pulses run there; needs --scheduler).")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Address of the Dask scheduler (with --backend dask).")
+@click.option("--heartbeat-interval", "heartbeat_s", type=click.IntRange(min=1), default=None,
+              help="PostgreSQL/MySQL storages: seconds between a running trial's heartbeats [default: 10].")
+@click.option("--grace-period", "grace_s", type=click.IntRange(min=1), default=None,
+              help="PostgreSQL/MySQL storages: a running trial without a heartbeat for this many seconds is "
+                   "failed and retried once by the next worker [default: 30].")
 @click.option("--gradient", is_flag=True,
               help="Gradient-based tuning (SLSQP on the smooth objective, exact AD gradients) from the "
                    "model defaults; the result is re-evaluated exactly and added to the study.")
@@ -34,14 +45,19 @@ STORAGE = click.option("--storage", default=None,
 @click.option("--jit/--no-jit", default=True, show_default=True,
               help="Compile the gradient's reverse-mode step (minutes once; much faster evaluations).")
 @RESULTS
-def tune(study_file, storage, n_trials, timeout_s, n_jobs, gradient, hybrid, smoothing, iterations, jit, results_dir):
-    """Run or resume a tuning study (running it again continues where it stopped)."""
+def tune(study_file, storage, n_trials, timeout_s, n_jobs, backend, scheduler, heartbeat_s, grace_s, gradient, hybrid,
+         smoothing, iterations, jit, results_dir):
+    """Run or resume a tuning study (running it again continues where it stopped).
+
+    Several commands, on one machine or several, may run on one PostgreSQL storage at once:
+    together they run the study's trials exactly once each."""
     from seattune.errors import InputError
-    from seattune.optimize._runner import default_storage_url, run_study
+    from seattune.optimize._runner import default_storage_url, redact, run_study
     from seattune.optimize.study import load_study
 
     study = load_study(study_file)
     url = storage or study.storage or default_storage_url(study, results_dir)
+    _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient or hybrid)
     if gradient or hybrid:
         import optuna
 
@@ -60,10 +76,47 @@ def tune(study_file, storage, n_trials, timeout_s, n_jobs, gradient, hybrid, smo
         click.echo(f"gradient-based result added as trial {trial.number} (start: {trial.user_attrs['start']}): "
                    f"values {trial.values}, feasible {trial.user_attrs['feasible']}")
         ostudy = optuna.load_study(study_name=study.name, storage=url if "://" in url else _journal(url))
+    elif backend == "dask":
+        from seattune.optimize._cluster import connect
+
+        client = connect(scheduler)
+        try:
+            ostudy = run_study(study, storage_url=url, n_trials=n_trials, timeout_s=timeout_s, n_jobs=n_jobs,
+                               heartbeat_interval_s=heartbeat_s, grace_period_s=grace_s, client=client)
+        finally:
+            client.close()
     else:
-        ostudy = run_study(study, storage_url=url, n_trials=n_trials, timeout_s=timeout_s, n_jobs=n_jobs)
+        ostudy = run_study(study, storage_url=url, n_trials=n_trials, timeout_s=timeout_s, n_jobs=n_jobs,
+                           heartbeat_interval_s=heartbeat_s, grace_period_s=grace_s)
     click.echo(_summary(ostudy, study))
-    click.echo(f"storage: {url}")
+    click.echo(f"storage: {redact(url)}")
+
+
+def _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient) -> None:
+    from seattune.errors import InputError
+    from seattune.optimize._cluster import check_address
+
+    if scheduler is not None and backend != "dask":
+        raise InputError("--scheduler", f"{scheduler!r} is given but --backend is {backend!r}: add --backend dask")
+    if backend == "dask":
+        if scheduler is None:
+            raise InputError("--backend", "dask needs --scheduler tcp://HOST:PORT (the address `dask scheduler` prints)")
+        check_address(scheduler)
+        if gradient:
+            raise InputError("--backend", "dask runs black-box trials; --gradient/--hybrid run in this process")
+    heartbeat_storage = url.startswith(("postgresql", "mysql"))
+    for option, value in (("--heartbeat-interval", heartbeat_s), ("--grace-period", grace_s)):
+        if value is not None and not heartbeat_storage:
+            raise InputError(option, f"{value}: only PostgreSQL and MySQL storages have a heartbeat, not "
+                                     f"{url.split('://')[0] if '://' in url else 'a journal file'} (there a run fails "
+                                     "the trials left RUNNING by a killed run when it starts)")
+    if heartbeat_s is not None or grace_s is not None:
+        from seattune.optimize._runner import GRACE_PERIOD_S, HEARTBEAT_INTERVAL_S
+
+        beat, grace = heartbeat_s or HEARTBEAT_INTERVAL_S, grace_s or GRACE_PERIOD_S
+        if grace <= beat:
+            raise InputError("--grace-period", f"{grace} s: expected more than the heartbeat interval ({beat} s), "
+                                               "else live trials look stale")
 
 
 def _journal(url):
