@@ -17,6 +17,8 @@ overhead_per_trial_ms  {storage: milliseconds}: a trial whose objective does not
                        median over ``overhead_trials`` trials: what the storage costs each trial
 trial_wall_s           {storage: median time from a trial's start to its completion, one worker}
 overhead_percent       {storage: overhead / (trial wall time + overhead), in percent}
+load_average_at_start / _at_end  the machine's 1/5/15-minute load averages: other work running
+                       at the same time takes cores from the workers
 
 The PostgreSQL server is a local one started for the run (:mod:`seattune._postgres`, with
 fsync on, as a real server): loopback, no network latency; a server across a network adds its
@@ -25,6 +27,7 @@ round trips (a handful per trial) to the overhead.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -107,27 +110,30 @@ def run_storage_benchmark(pulses: str = "all", trials_per_worker: int = 12, over
 
     out: dict = {"machine": machine(), "pulses": pulses, "trials_per_worker": trials_per_worker,
                  "overhead_trials": overhead_trials, "sampler": "random", "trials_per_minute": {}, "speedup": {},
-                 "overhead_per_trial_ms": {}, "overhead_percent": {}}
+                 "overhead_per_trial_ms": {}, "overhead_percent": {},
+                 "load_average_at_start": os.getloadavg()}
     with tempfile.TemporaryDirectory() as tmp, TemporaryPostgres(fsync=True) as pg:
         folder = Path(tmp)
         urls = {"journal": lambda name: str(folder / name / "journal.log"), "postgresql": lambda name: pg.url}
         out["postgresql"] = {"server": pg.version(), "fsync": True, "heartbeat_interval_s": 10,
                              "where": "local server on loopback"}
         out["trial_wall_s"] = {}
-        for storage, url in urls.items():
-            rates = {}
-            for k in WORKERS:
+        for k in WORKERS:  # the storages take turns, so drifting load on the machine hits both alike
+            for storage, url in urls.items():
                 name = f"bench-{storage}-{k}"
-                rates[str(k)], trials = _throughput(url(name), name, folder, pulses, k, trials_per_worker)
+                rate, trials = _throughput(url(name), name, folder, pulses, k, trials_per_worker)
+                out["trials_per_minute"].setdefault(storage, {})[str(k)] = rate
                 if k == 1:
                     out["trial_wall_s"][storage] = statistics.median(
                         (t.datetime_complete - t.datetime_start).total_seconds() for t in trials[1:])
-                log(f"{storage}: {k} worker(s) {rates[str(k)]:.1f} trials/min")
-            out["trials_per_minute"][storage] = rates
+                log(f"{storage}: {k} worker(s) {rate:.1f} trials/min")
+        for storage, rates in out["trials_per_minute"].items():
             out["speedup"][storage] = {k: v / rates["1"] for k, v in rates.items()}
+        for storage, url in urls.items():
             name = f"overhead-{storage}"
             out["overhead_per_trial_ms"][storage] = _overhead_ms(url(name), name, overhead_trials)
             log(f"{storage}: overhead {out['overhead_per_trial_ms'][storage]:.2f} ms per trial")
+    out["load_average_at_end"] = os.getloadavg()  # other work on the machine skews the rates
     for storage, ms in out["overhead_per_trial_ms"].items():
         out["overhead_percent"][storage] = 100.0 * ms / 1e3 / (out["trial_wall_s"][storage] + ms / 1e3)
     return out

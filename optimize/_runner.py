@@ -45,6 +45,7 @@ log = logging.getLogger(__name__)
 
 HEARTBEAT_INTERVAL_S = 10
 GRACE_PERIOD_S = 30
+SCHEMA_LOCK_KEY = 0x5EA7_7E5C  # the advisory lock serialising the creation of Optuna's tables
 
 
 def default_storage_url(study: StudyDefinition, results_dir: Path) -> str:
@@ -78,13 +79,37 @@ def open_storage(url: str, *, heartbeat: bool = True, heartbeat_interval_s: int 
                     kwargs["heartbeat_stale_trial_callback"] = retry(max_retry=1)
                 kwargs.update(heartbeat_interval=heartbeat_interval_s or HEARTBEAT_INTERVAL_S,
                               grace_period=grace_period_s or GRACE_PERIOD_S)
-            return optuna.storages.RDBStorage(url, **kwargs)
+            with _schema_lock(url):
+                return optuna.storages.RDBStorage(url, **kwargs)
     except ModuleNotFoundError as exc:
         raise InputError("--storage", f"{redact(url)}: the database driver {exc.name!r} is not installed "
                                       "(for PostgreSQL: pip install 'seattune[distributed]')") from None
     except Exception as exc:  # SQLAlchemy's errors: a bad URL, a server that does not answer, a refused login
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError("--storage", f"{redact(url)}: cannot open the storage: {redact(first)}") from None
+
+
+@contextlib.contextmanager
+def _schema_lock(url: str):
+    """On PostgreSQL, one process at a time creates Optuna's tables: workers started together on
+    a fresh database would otherwise race in CREATE TABLE (a unique-constraint error)."""
+    if not url.startswith("postgresql"):
+        yield
+        return
+    import sqlalchemy
+    from sqlalchemy.pool import NullPool
+
+    engine = sqlalchemy.create_engine(url, poolclass=NullPool)
+    try:
+        with engine.connect() as conn:
+            conn.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": SCHEMA_LOCK_KEY})
+            try:
+                yield
+            finally:
+                conn.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": SCHEMA_LOCK_KEY})
+                conn.commit()
+    finally:
+        engine.dispose()
 
 
 @contextlib.contextmanager

@@ -58,7 +58,7 @@ class TemporaryPostgres:
 
     @property
     def url(self) -> str:
-        return f"postgresql+psycopg2://{USER}:{PASSWORD}@127.0.0.1:{self.port}/{DB}"
+        return f"postgresql+psycopg://{USER}:{PASSWORD}@127.0.0.1:{self.port}/{DB}"
 
     def _run(self, *args: str, timeout: float = 60) -> subprocess.CompletedProcess:
         cmd = [*self._as, str(self._bindir / args[0]), *args[1:]]
@@ -69,9 +69,9 @@ class TemporaryPostgres:
         if self._bindir is None:
             raise PostgresUnavailable("no initdb found (install Debian's postgresql package)")
         try:
-            import psycopg2  # noqa: F401  (the driver SQLAlchemy uses for postgresql:// URLs)
+            import psycopg  # noqa: F401  (psycopg 3: the driver of postgresql:// URLs in SQLAlchemy >= 2.1)
         except ImportError:
-            raise PostgresUnavailable("psycopg2 is not installed (pip install 'seattune[distributed]')") from None
+            raise PostgresUnavailable("psycopg is not installed (pip install 'seattune[distributed]')") from None
         self.dir = Path(tempfile.mkdtemp(prefix="seattune-pg-"))
         if os.geteuid() == 0:
             try:
@@ -115,6 +115,16 @@ class TemporaryPostgres:
             self.stop()
             raise
         return self
+
+    def create_database(self, name: str) -> str:
+        """A new, empty database owned by the server's user; returns its URL."""
+        if not name.isidentifier():
+            raise ValueError(f"{name!r}: expected a plain identifier")
+        r = self._run("psql", "-h", str(self.dir), "-p", str(self.port), "-U", "postgres", "-d", "postgres",
+                      "-v", "ON_ERROR_STOP=1", "-c", f"CREATE DATABASE {name} OWNER {USER}")
+        if r.returncode:
+            raise PostgresUnavailable(f"CREATE DATABASE {name} failed: {r.stderr.strip()[-300:]}")
+        return self.url.rsplit("/", 1)[0] + "/" + name
 
     def version(self) -> str:
         """The server's version line (``SELECT version()``)."""

@@ -58,7 +58,7 @@ def _study(tmp_path, name, n, pulses="SN16", method="random", method_options="")
 
 
 @pytest.fixture(scope="session")
-def postgres_url():
+def postgres():
     from seattune._postgres import PostgresUnavailable, TemporaryPostgres
 
     server = TemporaryPostgres()
@@ -67,9 +67,15 @@ def postgres_url():
     except PostgresUnavailable as exc:
         pytest.skip(f"PostgreSQL server could not be started: {exc}")
     try:
-        yield server.url
+        yield server
     finally:
         server.stop()
+
+
+@pytest.fixture()
+def postgres_url(postgres, request):
+    """A fresh database on the session's server (Optuna creates its tables on first use)."""
+    return postgres.create_database(request.node.name.split("[")[0].removeprefix("test_")[:60])
 
 
 def _tune(study_file, *args):
@@ -113,11 +119,12 @@ def _finish(proc, timeout_s=180):
 def test_three_workers_on_postgres_run_the_exact_budget_once_each(tmp_path, postgres_url):
     n = 24
     f = _study(tmp_path, "pg3", n)
-    first = _tune(f, "--storage", postgres_url)
-    # the others join a study already running: starting must not fail its live trials
+    # two start together on the empty database (both create Optuna's tables and the study) ...
+    first = [_tune(f, "--storage", postgres_url) for _ in range(2)]
+    # ... the third joins the running study: starting must not fail its live trials
     _wait_for(lambda: sum(t.state.name == "COMPLETE" for t in _load("pg3", postgres_url).trials) >= 2)
-    others = [_tune(f, "--storage", postgres_url) for _ in range(2)]
-    for p in [first, *others]:
+    third = _tune(f, "--storage", postgres_url)
+    for p in [*first, third]:
         _finish(p)
     trials = _load("pg3", postgres_url).trials
     assert len(trials) == n and sorted(t.number for t in trials) == list(range(n))
@@ -174,7 +181,7 @@ def test_a_sigkilled_worker_leaves_no_trial_running_after_the_grace_period(tmp_p
 
 
 def test_a_postgres_url_that_does_not_answer_is_a_clear_error_without_the_password(tmp_path):
-    pytest.importorskip("psycopg2")
+    pytest.importorskip("psycopg")
     import socket
 
     with socket.socket() as s:
