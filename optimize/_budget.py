@@ -103,10 +103,10 @@ def has_room(ostudy: optuna.Study, total: int | None) -> bool:
     return room_and_running(ostudy, total)[0]
 
 
-def room_and_running(ostudy: optuna.Study, total: int | None) -> tuple[bool, int]:
-    """Whether the study may run one more trial, and how many trials are RUNNING now."""
+def room_and_running(ostudy: optuna.Study, total: int | None) -> tuple[bool, list]:
+    """Whether the study may run one more trial, and the trials RUNNING now."""
     trials = ostudy.get_trials(deepcopy=False)
-    running = sum(1 for t in trials if t.state == TrialState.RUNNING)
+    running = [t for t in trials if t.state == TrialState.RUNNING]
     if total is None:
         return True, running
     return budget_used(trials) < total or any(t.state == TrialState.WAITING for t in trials), running

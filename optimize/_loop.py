@@ -17,6 +17,7 @@ its full count of finished trials even when a worker is lost near the end. On a 
 
 from __future__ import annotations
 
+import datetime
 import logging
 import threading
 import time
@@ -61,6 +62,19 @@ class _Heartbeat:
             self._thread.join()
 
 
+def _worth_waiting_for(trial, storage, interval: int) -> bool:
+    """Whether a RUNNING trial will end (finish, or be failed by the heartbeat check).
+
+    A trial with the ``worker`` attribute has recorded a heartbeat, so it will. One without it
+    is either a trial just asked for, or one whose worker died between the ask and the first
+    beat: Optuna never finds such a trial stale, so it is waited for only within the grace
+    period of its start, then left RUNNING (it still counts against the budget)."""
+    if "worker" in trial.user_attrs or trial.datetime_start is None:
+        return True
+    grace = getattr(storage, "grace_period", None) or 2 * interval
+    return (datetime.datetime.now() - trial.datetime_start).total_seconds() < grace + interval
+
+
 def run_trials(ostudy: optuna.Study, objective: Callable, *, storage, lock: BudgetLock, total: int | None,
                timeout_s: float | None, worker: str = "", catch: tuple = (),
                on_trial: Callable | None = None) -> int:
@@ -82,11 +96,11 @@ def run_trials(ostudy: optuna.Study, objective: Callable, *, storage, lock: Budg
             room, running = room_and_running(ostudy, total)
             if room:
                 trial = ostudy.ask()
-                trial.set_user_attr("worker", worker)
                 if interval is not None:  # a worker killed before its first beat would never look stale
                     storage.record_heartbeat(trial._trial_id)
+                trial.set_user_attr("worker", worker)  # after the first beat: see _worth_waiting_for
         if not room:
-            if interval is None or not running:
+            if interval is None or not any(_worth_waiting_for(t, storage, interval) for t in running):
                 break
             time.sleep(min(interval, WAIT_POLL_S))  # a RUNNING trial may be a dead worker's: look again
             continue

@@ -6,7 +6,8 @@ A study file::
     name = "semiactive-controller"      # default: the file name
     seat = "semiactive"                  # passive | semiactive
     seed = 42
-    storage = ""                         # default: journal file under results/<name>/
+    storage = ""                         # default: journal file under results/<name>/; or
+                                         # postgresql://user@host/db (several commands/machines)
     start_from_paper = true              # the paper's parameters are the first trial
 
     [method]

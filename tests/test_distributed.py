@@ -148,13 +148,13 @@ def test_a_sigkilled_worker_leaves_no_trial_running_after_the_grace_period(tmp_p
         def running_after_some_completed():
             trials = _load("pgkill", postgres_url).trials
             done = sum(t.state.name == "COMPLETE" for t in trials)
-            return done >= 2 and [t.number for t in trials if t.state.name == "RUNNING"]
+            return done >= 2 and [t.number for t in trials if t.state.name == "RUNNING" and t.params]
 
         _wait_for(running_after_some_completed, every_s=0.005)
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
         proc.stdout.close()
-        running = [t for t in _load("pgkill", postgres_url).trials if t.state.name == "RUNNING"]
+        running = [t for t in _load("pgkill", postgres_url).trials if t.state.name == "RUNNING" and t.params]
         if running:
             stale = running[0]
             break
@@ -178,6 +178,34 @@ def test_a_sigkilled_worker_leaves_no_trial_running_after_the_grace_period(tmp_p
     from seattune.optimize._budget import budget_used
 
     assert budget_used(trials) == total
+
+
+def test_worker_processes_on_a_journal_file_run_the_exact_budget(tmp_path):
+    f = _study(tmp_path, "jn", 9)
+    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--n-jobs", "3"])
+    assert r.exit_code == 0, r.output
+    from seattune.optimize._runner import open_storage
+
+    trials = optuna.load_study(study_name="jn", storage=open_storage(str(tmp_path / "jn" / "journal.log"))).trials
+    assert len(trials) == 9 and all(t.state.name == "COMPLETE" for t in trials)
+    assert len({tuple(sorted(t.params.items())) for t in trials}) == 9
+
+
+def test_the_budget_counts_a_retried_trial_once():
+    from optuna.trial import TrialState, create_trial
+
+    from seattune.optimize._budget import budget_used
+
+    def trial(number, state, **system_attrs):
+        t = create_trial(state=state, params={}, distributions={}, value=0.0 if state == TrialState.COMPLETE else None,
+                         system_attrs=system_attrs)
+        t.number = number
+        return t
+
+    trials = [trial(0, TrialState.COMPLETE), trial(1, TrialState.FAIL),  # 1: failed by the heartbeat
+              trial(2, TrialState.FAIL),                                  # 2: a failed simulation, not retried
+              trial(3, TrialState.COMPLETE, failed_trial=1, retry_history=[1])]
+    assert budget_used(trials) == 3
 
 
 def test_a_postgres_url_that_does_not_answer_is_a_clear_error_without_the_password(tmp_path):
