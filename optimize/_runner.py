@@ -221,23 +221,24 @@ def _work(study: StudyDefinition, storage_url: str, total: int | None, timeout_s
     k = join(ostudy, lock)
     ostudy.sampler = make_sampler(study, study.seed + 104729 * k)
     problem = TuningProblem(study, client=client)
-    on_trial = None
+    bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=total, initial=len(ostudy.get_trials(deepcopy=False)), unit="trial")
-
-        def on_trial(s):
-            bar.n = len(s.get_trials(deepcopy=False))
-            bar.set_postfix_str(_best_text(s))
-            bar.refresh()
     try:
         return run_trials(ostudy, make_objective(study, problem), storage=storage, lock=lock, total=total,
                           timeout_s=timeout_s, worker=f"{socket.gethostname()}:{os.getpid()}/{k}",
-                          catch=(TrialFailed,), on_trial=on_trial)
+                          catch=(TrialFailed,), on_trial=None if bar is None else lambda s: _update(bar, s))
     finally:
-        if progress:
+        if bar is not None:
             bar.close()
+
+
+def _update(bar, ostudy) -> None:
+    bar.n = len(ostudy.get_trials(deepcopy=False))
+    bar.set_postfix_str(_best_text(ostudy))
+    bar.refresh()
 
 
 def _worker(study_file: str, storage_url: str, total: int | None, timeout_s: float | None, heartbeat: tuple,
