@@ -115,6 +115,7 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
 
 
 def _evaluate_chunk(seat, params, pulses, protocol, limit_overrides, options):
+    protocol = load_protocol(protocol) if isinstance(protocol, str) else protocol
     return [evaluate_pulse(seat, params, p, protocol=protocol, limit_overrides=limit_overrides,
                            options=options) for p in pulses]
 
