@@ -17,6 +17,7 @@ import pytest
 from click.testing import CliRunner
 
 from seattune.cli import cli
+from seattune.optimize._runner import open_storage
 
 STUDY = """
 [study]
@@ -91,7 +92,9 @@ _STORAGES: dict = {}
 def _load(name, url):
     """The study as stored now (one storage object per URL: polling must not open engines)."""
     if url not in _STORAGES:
-        _STORAGES[url] = optuna.storages.RDBStorage(url)
+        # through open_storage: it takes the lock that serialises creating Optuna's tables, which
+        # the workers may be doing right now on this fresh database
+        _STORAGES[url] = open_storage(url, heartbeat=False)
     return optuna.load_study(study_name=name, storage=_STORAGES[url])
 
 
