@@ -253,8 +253,6 @@ def test_dask_backend_gives_the_serial_results_for_a_fixed_seed(tmp_path, dask_c
         journal = tmp_path / backend / "journal.log"
         r = CliRunner().invoke(cli, ["tune", str(f), "--storage", str(journal), *args])
         assert r.exit_code == 0, r.output
-        from seattune.optimize._runner import open_storage
-
         runs[backend] = optuna.load_study(study_name="dsk", storage=open_storage(str(journal))).trials
     assert len(runs["dask"]) == len(runs["serial"]) == 6
     for s, d in zip(runs["serial"], runs["dask"]):

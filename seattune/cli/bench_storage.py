@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import signal
+import sys
 from pathlib import Path
 
 import click
@@ -27,6 +29,8 @@ def bench_storage(json_file, pulses, trials_per_worker, overhead_trials):
     from seattune.pulses.io import resolve_pulses
 
     resolve_pulses(pulses)  # a bad --pulses fails here, not in the workers
+    # SIGTERM as an exit, so the PostgreSQL server this command started is stopped on the way out
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     try:
         results = run_storage_benchmark(pulses=pulses, trials_per_worker=trials_per_worker,
                                         overhead_trials=overhead_trials, log=lambda m: click.echo(m, err=True))
