@@ -9,6 +9,7 @@ worker processes and a Dask cluster's workers alike, since their tasks are the m
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import threading
 from dataclasses import dataclass, field
@@ -96,10 +97,8 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
     if isinstance(protocol, str):
         protocol = load_protocol(protocol)  # once, not once per pulse
     if client is not None:
-        n = max(1, min(len(pulses), sum(client.nthreads().values())))
-        chunks = [list(pulses[i::n]) for i in range(n)]
         futures = [client.submit(_evaluate_chunk, seat, params, chunk, proto_name, limit_overrides, options,
-                                 pure=False) for chunk in chunks]
+                                 pure=False) for chunk in _scattered_chunks(client, pulses)]
         by_name = {ev.pulse: ev for part in client.gather(futures) for ev in part}
         return [by_name[p.name] for p in pulses]
     if n_jobs == 1 or len(pulses) == 1:
@@ -112,6 +111,26 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
                                                            limit_overrides, options) for chunk in chunks)
     by_name = {ev.pulse: ev for part in out for ev in part}
     return [by_name[p.name] for p in pulses]
+
+
+_SCATTERED: dict = {}
+
+
+def _scattered_chunks(client, pulses) -> list:
+    """The pulse set in one chunk per worker thread, sent to the cluster once per client and pulse
+    set (a study sends the same pulses with every trial; a pulse is ~50 kB). Broadcast to every
+    worker, so losing one loses no pulse data."""
+    n = max(1, min(len(pulses), sum(client.nthreads().values())))
+    content = hashlib.blake2b(digest_size=16)
+    for p in pulses:
+        content.update(p.name.encode() + p.time_s.tobytes() + p.accel_m_s2.tobytes())
+    key = (client.id, n, content.digest())
+    if key not in _SCATTERED:
+        if len(_SCATTERED) >= 8:
+            _SCATTERED.clear()
+        # a list argument would be scattered element by element: each chunk goes as one object
+        _SCATTERED[key] = [client.scatter([list(pulses[i::n])], broadcast=True)[0] for i in range(n)]
+    return _SCATTERED[key]
 
 
 def _evaluate_chunk(seat, params, pulses, protocol, limit_overrides, options):
