@@ -264,6 +264,24 @@ def test_dask_backend_gives_the_serial_results_for_a_fixed_seed(tmp_path, dask_c
     assert sorted(counts.values()) == [1, 1], counts
 
 
+def test_dask_pulse_sets_go_to_the_cluster_once(dask_cluster):
+    """Two evaluations of one pulse set reuse the scattered pulses, each chunk held by every
+    worker (losing a worker loses no pulse data), and equal the serial evaluation."""
+    from seattune.pulses.io import resolve_pulses
+    from seattune.simulation import batch
+
+    _, client = dask_cluster
+    pulses = resolve_pulses("SN16,TR24,SN13")
+    first = batch._scattered_chunks(client, pulses)
+    assert batch._scattered_chunks(client, pulses) == first and len(first) == 2
+    assert batch._scattered_chunks(client, pulses[:2]) != first  # another pulse set: sent anew
+    holders = client.who_has(first)
+    assert all(len(workers) == 2 for workers in holders.values()), holders
+    on_cluster = batch.evaluate_pulses("semiactive", {}, pulses, client=client)
+    serial = batch.evaluate_pulses("semiactive", {}, pulses)
+    assert [e.criteria for e in on_cluster] == [e.criteria for e in serial]
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["--scheduler", "tcp://127.0.0.1:8786"], "--scheduler"),
     (["--backend", "dask"], "needs --scheduler"),
