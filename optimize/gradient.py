@@ -49,6 +49,28 @@ def start_point(study: StudyDefinition, ostudy: optuna.Study, hybrid: bool) -> t
     return paper_design(study), "model defaults (paper's parameters)"
 
 
+def constraint_offset(problem: TuningProblem, x: np.ndarray, g_smooth: np.ndarray) -> np.ndarray:
+    """Smooth minus exact constraint values at the level's start point ``x``.
+
+    The smooth constraints differ from the exact ones, through the smoothed model and the
+    log-sum-exp maxima over samples and pulses: on the 2-pulse test study the stroke is 1.2 cm
+    low at eps = 3 and 0.1 cm high at eps = 0.3. A design that meets the exact constraints can
+    then look infeasible to SLSQP (which stops with "inequality constraints incompatible"), or
+    the reverse. Subtracting this offset makes each constraint exact at the start point while
+    keeping the smooth gradient."""
+    study = problem.study
+    ev = problem.evaluate({v.name: v.from_internal(xi) for v, xi in zip(study.variables, x)})
+    exact = dict(zip(problem.constraint_names, ev.constraints))
+    c = study.constraints
+    has_high = any(p.limits == "high" for p in ev.pulses)
+    names = [name for name, on in (("seatpan_stroke_cm", c.max_seatpan_stroke_cm is not None),
+                                   ("seatback_rotation_deg", c.max_seatback_rotation_deg is not None and has_high),
+                                   ("capped_pulses", c.no_capping)) if on]
+    if len(names) != g_smooth.size:
+        raise RuntimeError(f"smooth constraints {g_smooth.size} do not match {names}")
+    return np.array([g - exact[name] for g, name in zip(g_smooth, names)])
+
+
 def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = False,
                  schedule: Sequence[float] = DEFAULT_SCHEDULE, max_iterations: int = 20,
                  jit: bool = True) -> optuna.trial.FrozenTrial:
@@ -79,7 +101,9 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
 
         cons = []
         if evaluate(x)[2].size:
-            cons = [{"type": "ineq", "fun": lambda z: -evaluate(z)[2], "jac": lambda z: -evaluate(z)[3]}]
+            offset = constraint_offset(problem, x, evaluate(x)[2])
+            cons = [{"type": "ineq", "fun": lambda z, o=offset: -(evaluate(z)[2] - o),
+                     "jac": lambda z: -evaluate(z)[3]}]
         res = minimize(lambda z: evaluate(z)[0], x, jac=lambda z: evaluate(z)[1], method="SLSQP",
                        bounds=bounds, constraints=cons, options={"maxiter": max_iterations, "ftol": 1e-6})
         log.info("eps %.3g: smooth objective %.5g after %d iterations (%s)", eps, res.fun, res.nit, res.message)

@@ -240,8 +240,16 @@ def test_ad_gradient_of_the_smooth_objective_matches_central_differences(tmp_pat
         np.testing.assert_allclose(dg[:, j], fd_g, rtol=5e-3, atol=1e-6 * max(1.0, np.max(np.abs(fd_g))))
     # tightening the smoothing brings the smooth objective towards the exact one
     exact = problem.evaluate({"control.Kv": 250.0, "control.K_MR": 0.005}).values[0]
-    tighter = float(build_smooth_objective(problem, x0, 0.3, jit=False).fn(x0)[0])
+    tighter_obj = build_smooth_objective(problem, x0, 0.3, jit=False)
+    tighter = float(tighter_obj.fn(x0)[0])
     assert abs(tighter - exact) < abs(J - exact)
+    # the smooth constraints differ from the exact ones (the smoothed model and the log-sum-exp
+    # maxima), by less at smaller eps: the offset SLSQP's constraints subtract at a level's start
+    from seattune.optimize.gradient import constraint_offset
+
+    bias = constraint_offset(problem, x0, g)[0]
+    bias_tight = constraint_offset(problem, x0, tighter_obj(x0)[2])[0]
+    assert abs(bias_tight) < abs(bias), (bias_tight, bias)
 
 
 @pytest.mark.slow
