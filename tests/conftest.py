@@ -15,3 +15,36 @@ def sn16():
 @pytest.fixture(scope="session")
 def tr24():
     return get_pulse("TR24")
+
+
+_STUDY = """
+[study]
+name = "{name}"
+seat = "semiactive"
+seed = {seed}
+
+[method]
+name = "{method}"
+{method_options}
+
+[budget]
+n_trials = {n}
+
+[pulses]
+set = "{pulses}"
+
+[[objectives]]
+kind = "score"
+"""
+
+_PARAMETERS = {
+    "control.Kv": '[[parameters]]\nname = "control.Kv"\nlower = 100.0\nupper = 400.0\nlog = true\n',
+    "control.K_MR": '[[parameters]]\nname = "control.K_MR"\nlower = 0.001\nupper = 0.02\nlog = true\n',
+}
+
+
+def small_study_text(name, n, *, seed=3, method="random", method_options="", pulses="SN16",
+                     parameters=("control.Kv",)) -> str:
+    """A small semiactive study (score objective, few trials) for the tuning tests."""
+    text = _STUDY.format(name=name, seed=seed, method=method, method_options=method_options, n=n, pulses=pulses)
+    return text + "".join("\n" + _PARAMETERS[p] for p in parameters)

@@ -18,43 +18,12 @@ from click.testing import CliRunner
 
 from seattune.cli import cli
 from seattune.optimize._runner import open_storage
-
-STUDY = """
-[study]
-name = "{name}"
-seat = "semiactive"
-seed = 11
-
-[method]
-name = "{method}"
-{method_options}
-
-[budget]
-n_trials = {n}
-
-[pulses]
-set = "{pulses}"
-
-[[objectives]]
-kind = "score"
-
-[[parameters]]
-name = "control.Kv"
-lower = 100.0
-upper = 400.0
-log = true
-
-[[parameters]]
-name = "control.K_MR"
-lower = 0.001
-upper = 0.02
-log = true
-"""
-
+from conftest import small_study_text
 
 def _study(tmp_path, name, n, pulses="SN16", method="random", method_options=""):
     f = tmp_path / f"{name}.toml"
-    f.write_text(STUDY.format(name=name, n=n, pulses=pulses, method=method, method_options=method_options))
+    f.write_text(small_study_text(name, n, seed=11, method=method, method_options=method_options, pulses=pulses,
+                                  parameters=("control.Kv", "control.K_MR")))
     return f
 
 
@@ -121,7 +90,8 @@ def _finish(proc, timeout_s=180):
 @pytest.mark.slow
 def test_three_workers_on_postgres_run_the_exact_budget_once_each(tmp_path, postgres_url):
     n = 24
-    f = _study(tmp_path, "pg3", n)
+    # four pulses a trial: long enough (several seconds for the budget) for the third to join
+    f = _study(tmp_path, "pg3", n, pulses="SN16,TR24,SN13,SN9")
     # two start together on the empty database (both create Optuna's tables and the study) ...
     first = [_tune(f, "--storage", postgres_url) for _ in range(2)]
     # ... the third joins the running study: starting must not fail its live trials

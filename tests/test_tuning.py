@@ -20,36 +20,11 @@ from seattune.cli import cli
 from seattune.errors import InputError
 from seattune.optimize.pareto import hypervolume_2d, non_dominated
 from seattune.optimize.study import load_study
-
-SMALL = """
-[study]
-name = "{name}"
-seat = "semiactive"
-seed = 3
-
-[method]
-name = "{method}"
-
-[budget]
-n_trials = {n}
-
-[pulses]
-set = "SN16"
-
-[[objectives]]
-kind = "score"
-
-[[parameters]]
-name = "control.Kv"
-lower = 100.0
-upper = 400.0
-log = true
-"""
-
+from conftest import small_study_text
 
 def _study(tmp_path, name="small", method="random", n=3, extra=""):
     f = tmp_path / f"{name}.toml"
-    f.write_text(SMALL.format(name=name, method=method, n=n) + extra)
+    f.write_text(small_study_text(name, n, method=method) + extra)
     return f
 
 
@@ -69,7 +44,7 @@ def _study(tmp_path, name="small", method="random", n=3, extra=""):
 ])
 def test_bad_study_files_name_the_key(tmp_path, edit, fragment):
     f = tmp_path / "bad.toml"
-    f.write_text(edit(SMALL.format(name="bad", method="random", n=3)))
+    f.write_text(edit(small_study_text("bad", 3)))
     with pytest.raises(InputError) as err:
         load_study(f)
     assert fragment in str(err.value) and "bad.toml" in str(err.value)
