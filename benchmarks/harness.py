@@ -71,7 +71,8 @@ def solve_ivp_timeseries(sim, pulse, rtol: float, method: str = "LSODA"):
     import casadi as ca
     from scipy.integrate import solve_ivp
 
-    from seattune.simulation.simulator import floor_velocity, timeseries_from_states
+    from seattune.simulation.reference import integrate_by_control_period
+    from seattune.simulation.simulator import timeseries_from_states
 
     model, opts = sim.model, sim.options
     p = np.asarray(sim.parameters(None).vector())
@@ -82,21 +83,15 @@ def solve_ivp_timeseries(sim, pulse, rtol: float, method: str = "LSODA"):
     f = ca.Function("f", [t, x, a], [xdot])
     jac = ca.Function("J", [t, x, a], [ca.jacobian(xdot, x)])
     h, dtc = opts.step_s, opts.control_period_s
-    n_ctrl = int(round(opts.duration_s / dtc))
     per = int(round(dtc / h))
-    X = np.empty((model.n_states, n_ctrl * per + 1))
-    state = np.asarray(model.initial_state(), dtype=float)
-    X[:, 0] = state
-    v_ctrl = floor_velocity(pulse, np.arange(n_ctrl) * dtc)
-    for k in range(n_ctrl):
-        tk = k * dtc
-        state = np.asarray(model.control(state, p, tk, pulse.acceleration(tk), v_ctrl[k], dtc)).ravel()
-        t_eval = tk + np.arange(1, per + 1) * h
+
+    def period(state, tk):
         sol = solve_ivp(lambda tt, xx: np.asarray(f(tt, xx, pulse.acceleration(tt))).ravel(), (tk, tk + dtc), state,
-                        method=method, t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2,
+                        method=method, t_eval=tk + np.arange(1, per + 1) * h, rtol=rtol, atol=rtol * 1e-2,
                         jac=(lambda tt, xx: np.asarray(jac(tt, xx, pulse.acceleration(tt)))) if method != "RK45" else None)
-        X[:, 1 + k * per: 1 + (k + 1) * per] = sol.y
-        state = sol.y[:, -1]
+        return sol.y
+
+    X = integrate_by_control_period(model, p, pulse, opts, h, period)
     return timeseries_from_states(model, p, X, pulse, h, f"solve_ivp ({method}), pulse {pulse.name}")
 
 

@@ -71,10 +71,6 @@ class ChainDynamics:
         v_point = v[1:] + v[0] * r_perp
         return a[1:] + a[0] * r_perp + v[0] * ca.vertcat(-v_point[1], v_point[0])
 
-    def point_velocity(self, body: int, point):
-        v = self.velocities[body]
-        return v[1:] + v[0] * ca.vertcat(-point[1], point[0])
-
 
 def point_force(point, force):
     """Spatial force (about the origin) of ``force`` (2-vector) applied at ``point``."""

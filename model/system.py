@@ -273,9 +273,9 @@ class _Builder:
             qdd[:2] = ca.solve(M[:2, :2], rhs_q[:2])
             qdd[2:] = ca.solve(M[2:, 2:], rhs_q[2:])
             return qdd
-        M_s = ca.hessian(self.T_seat, qd)[0][:2, :2]
-        h_s = (ca.jtimes(ca.mtimes(ca.hessian(self.T_seat, qd)[0], qd), self.q, qd)
-               - ca.gradient(self.T_seat, self.q))[:2]
+        M_seat = ca.hessian(self.T_seat, qd)[0]  # nonzero in the seat block only
+        M_s = M_seat[:2, :2]
+        h_s = (ca.jtimes(ca.mtimes(M_seat, qd), self.q, qd) - ca.gradient(self.T_seat, self.q))[:2]
         qdd[:2] = ca.solve(M_s, Q_applied[:2] + self._contact_seat_forces(contacts) + self.Q_fields_seat - h_s)
         names = [segm.name for segm in occupant.SEGMENTS]
         external = {}

@@ -16,8 +16,10 @@ The whole simulation is one CasADi ``mapaccum`` (no Python in the loop). Two com
 * :func:`build_trajectory` (simulation): per control period, the controller once, then
   ``steps_per_control`` RK4 steps; each step also returns the output channels at its start
   state, sharing the right-hand side evaluation of its first RK stage.
-* :func:`build_step` (the smooth objective's graph): one step with the control update blended
-  in by a sample flag, so one function serves every step of a differentiable ``mapaccum``.
+  The simulator and the smooth objective both use it.
+* :func:`build_step`: one step with the control update blended in by a sample flag, so one
+  function serves every step of a plain ``mapaccum``: the straightforward composition, kept as
+  the reference the tests hold :func:`build_trajectory` to.
 
 Both give the same trajectory: the control update happens at the start of the steps with
 ``n % steps_per_control == 0``.

@@ -24,7 +24,6 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
     pset = sim.parameters(params)
     p = np.asarray(pset.vector())
     h = output_step_s or opts.step_s
-    n_out = int(round(opts.duration_s / h))
     # the pulse as a piecewise-linear interpolant of time
     grid = np.union1d(pulse.time_s, [opts.duration_s + 0.01])
     a_grid = pulse.acceleration(grid)
@@ -35,22 +34,33 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
     # time as a state so the interpolant sees the absolute time in each interval
     tau = ca.MX.sym("tau")
     dae = {"x": ca.vertcat(x, tau), "ode": ca.vertcat(ca.substitute(xdot, t, tau), 1)}
-    dtc = opts.control_period_s
-    n_ctrl = int(round(opts.duration_s / dtc))
-    out_per_ctrl = int(round(dtc / h))
+    out_per_ctrl = int(round(opts.control_period_s / h))
     grid_local = np.arange(1, out_per_ctrl + 1) * h
     F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local.tolist(),
                       {"reltol": rtol, "abstol": atol, "max_num_steps": 200000})
-    X = np.empty((model.n_states, n_out + 1))
+
+    def period(state, tk):
+        return np.asarray(F(x0=np.concatenate([state, [tk]]))["xf"])[:-1]
+
+    X = integrate_by_control_period(model, p, pulse, opts, h, period)
+    return timeseries_from_states(model, p, X, pulse, h,
+                                  f"cvodes reference, {model.options.seat} seat, pulse {pulse.name}")
+
+
+def integrate_by_control_period(model, p, pulse, opts, h: float, period) -> np.ndarray:
+    """States (n_states x N+1, every ``h`` from T0) of an integration restarted at each control
+    instant: the controller updates its states (zero-order hold, as in the fixed-step
+    simulation), then ``period(state, t_k)`` returns the states at t_k + h, ..., t_k + dtc."""
+    dtc = opts.control_period_s
+    n_ctrl = int(round(opts.duration_s / dtc))
+    per = int(round(dtc / h))
+    X = np.empty((model.n_states, n_ctrl * per + 1))
     state = np.asarray(model.initial_state(), dtype=float)
     X[:, 0] = state
     v_ctrl = floor_velocity(pulse, np.arange(n_ctrl) * dtc)
     for k in range(n_ctrl):
         tk = k * dtc
         state = np.asarray(model.control(state, p, tk, pulse.acceleration(tk), v_ctrl[k], dtc)).ravel()
-        res = F(x0=np.concatenate([state, [tk]]))
-        xf = np.asarray(res["xf"])
-        X[:, 1 + k * out_per_ctrl: 1 + (k + 1) * out_per_ctrl] = xf[:-1]
-        state = xf[:-1, -1]
-    return timeseries_from_states(model, p, X, pulse, h,
-                                  f"cvodes reference, {model.options.seat} seat, pulse {pulse.name}")
+        X[:, 1 + k * per: 1 + (k + 1) * per] = period(state, tk)
+        state = X[:, (k + 1) * per]
+    return X

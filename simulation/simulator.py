@@ -81,21 +81,25 @@ def floor_velocity(pulse, t: np.ndarray) -> np.ndarray:
 
 
 def timeseries_from_states(model: SeatModel, p: np.ndarray, X: np.ndarray, pulse, step_s: float,
-                           source: str, outputs_map: ca.Function | None = None) -> TimeSeries:
+                           source: str) -> TimeSeries:
     """The time series (criteria schema plus seat channels) of a state trajectory X sampled every
-    ``step_s`` from T0; ``outputs_map`` is the model's output function mapped over the samples."""
+    ``step_s`` from T0 (for integrators other than the simulator's own)."""
     t = np.arange(X.shape[1]) * step_s
-    a_f = pulse.acceleration(t)
-    v_f = floor_velocity(pulse, t)
-    fn = outputs_map or model.output_fn.map(X.shape[1])
-    Y = np.asarray(fn(X, p, t[None, :], a_f[None, :], v_f[None, :]))
-    channels = {"time_s": t, "sled_ax_m_s2": a_f}
+    Y = np.asarray(model.output_fn.map(X.shape[1])(X, p, t[None, :], pulse.acceleration(t)[None, :],
+                                                   floor_velocity(pulse, t)[None, :]))
+    return timeseries_from_outputs(model, Y, pulse, step_s, source)
+
+
+def timeseries_from_outputs(model: SeatModel, Y: np.ndarray, pulse, step_s: float, source: str) -> TimeSeries:
+    """The time series of output channels Y (``model.outputs`` x samples every ``step_s`` from T0)."""
+    t = np.arange(Y.shape[1]) * step_s
+    channels = {"time_s": t, "sled_ax_m_s2": pulse.acceleration(t)}
     channels.update({name: Y[i] for i, name in enumerate(model.outputs)})
     return TimeSeries(channels, source=source)
 
 
 def pulse_inputs(pulse, options: SimulationOptions) -> np.ndarray:
-    """The 8 x N input matrix of the step function for ``pulse`` (see ``build_step``)."""
+    """The 8 x N input matrix of the step functions for ``pulse`` (see ``build_step``)."""
     n, h = options.n_steps, options.step_s
     t = np.arange(n) * h
     U = np.empty((8, n))
@@ -175,10 +179,8 @@ class Simulator:
         if not np.all(np.isfinite(X)):
             bad = int(np.argmax(~np.all(np.isfinite(X), axis=0)))
             raise SimulationError(f"pulse {pulse.name}: non-finite state at t = {bad * self.options.step_s:.4f} s")
-        t = np.arange(X.shape[1]) * self.options.step_s
-        channels = {"time_s": t, "sled_ax_m_s2": pulse.acceleration(t)}
-        channels.update({name: Y[i] for i, name in enumerate(self.model.outputs)})
-        ts = TimeSeries(channels, source=f"seattune {self.model.options.seat} seat, pulse {pulse.name}")
+        ts = timeseries_from_outputs(self.model, Y, pulse, self.options.step_s,
+                                     f"seattune {self.model.options.seat} seat, pulse {pulse.name}")
         return SimulationResult(pulse.name, self.model.options.seat, ts, X[:, -1], True)
 
     def states(self, pulse, params=None) -> np.ndarray:
