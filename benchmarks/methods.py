@@ -6,27 +6,38 @@ from the study's start (the paper's parameters as trial 0 for the black-box meth
 gradient path's start):
 
 * ``tpe``, ``cmaes``: the study with that sampler, ``--n-jobs`` worker processes, until the budget.
-* ``gradient``: ``run_gradient`` from the paper's parameters (the default schedule) until the
-  budget (the level under way stops at its last iterate); its compile time counts.
-* ``hybrid``: TPE for half the budget, then the gradient path from the best feasible trial.
+* ``gradient``: the trust region on the exact model (``run_trust_region``, gradients by central
+  differences, the pulses over ``--n-jobs`` processes) from the paper's parameters until the
+  budget; iterations without limit. It is deterministic: its seed changes nothing.
+* ``hybrid``: TPE for half the budget, then the trust region from the best feasible trial.
+* ``smooth``: (not in the default list) SLSQP on the smooth model's AD gradient
+  (``run_gradient``, the default schedule); its compile time counts.
 
-The curve of a method is the best feasible exact objective over its completed trials by the
-time each completed, counted from the method's start. Run (the committed result):
+The curve of a method is the best feasible exact objective over its completed trials (every
+exact evaluation: the trust region's probes too) by the time each completed, counted from the
+method's start. ``table.csv`` gives each run's best feasible value at 1, 3 and 10 minutes and
+the per-method minimum, median and maximum over the seeds. Each run records the machine's load
+average while it ran (other work on the machine slows a run: compare n_trials too). Run (the
+committed result, two runs side by side with one worker each):
 
-    python -m seattune.benchmarks.methods --budget-s 240 --seeds 11 --out results/bench/methods
+    python -m seattune.benchmarks.methods --budget-s 600 --n-jobs 1 --seeds 11 --methods tpe,cmaes,hybrid,gradient &
+    python -m seattune.benchmarks.methods --budget-s 600 --n-jobs 1 --seeds 12,13 --methods tpe,cmaes,hybrid
+    python -m seattune.benchmarks.methods --summary-only --budget-s 600 --n-jobs 1
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-METHODS = ("tpe", "cmaes", "gradient", "hybrid")
+METHODS = ("tpe", "cmaes", "gradient", "hybrid", "smooth")
+TABLE_MINUTES = (1, 3, 10)
 DEFAULT_STUDY = Path(__file__).resolve().parents[1] / "studies" / "semiactive_controller.toml"
 
 
@@ -36,6 +47,7 @@ def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path,
     from seattune.optimize._runner import run_study
     from seattune.optimize.gradient import run_gradient
     from seattune.optimize.study import load_study
+    from seattune.optimize.trust_region import run_trust_region
 
     folder = out / f"{method}-{seed}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -62,11 +74,15 @@ def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path,
     if method in ("tpe", "cmaes"):
         run_study(study, storage_url=url, timeout_s=budget_s, n_jobs=n_jobs, progress=False)
     elif method == "gradient":
+        run_trust_region(study, storage_url=url, n_jobs=n_jobs, max_iterations=10**6, timeout_s=budget_s, echo=echo)
+    elif method == "smooth":
         run_gradient(study, storage_url=url, timeout_s=budget_s, echo=echo)
     else:
         run_study(study, storage_url=url, timeout_s=budget_s / 2, n_jobs=n_jobs, progress=False)
-        run_gradient(study, storage_url=url, hybrid=True, timeout_s=budget_s - (time.time() - t0), echo=echo)
+        run_trust_region(study, storage_url=url, hybrid=True, n_jobs=n_jobs, max_iterations=10**6,
+                         timeout_s=budget_s - (time.time() - t0), echo=echo)
     wall = time.time() - t0
+    load = os.getloadavg()
     st = optuna.load_study(study_name=study.name, storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(url)))
     sign = 1 if st.direction == optuna.study.StudyDirection.MINIMIZE else -1
@@ -80,7 +96,38 @@ def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path,
                        "feasible": bool(t.user_attrs.get("feasible")), "best_feasible": best,
                        "origin": t.user_attrs.get("origin", "")})
     return {"method": method, "seed": seed, "budget_s": budget_s, "wall_s": wall, "n_trials": len(trials),
-            "best_feasible": best, "trials": points, "log": log}
+            "n_jobs": n_jobs, "load_average_1_5_15_min": list(load), "best_feasible": best, "trials": points,
+            "log": log}
+
+
+def best_at(result: dict, t_s: float):
+    """The run's best feasible value among the trials completed by ``t_s`` (None: none yet)."""
+    best = None
+    for p in result["trials"]:
+        if p["t_s"] <= t_s and p["best_feasible"] is not None:
+            best = p["best_feasible"]
+    return best
+
+
+def table(results: list[dict]) -> tuple[list[str], list[list]]:
+    """Rows: each run's best feasible value at :data:`TABLE_MINUTES`, then per method the
+    minimum, median and maximum over its seeds (blank where no feasible trial yet)."""
+    import numpy as np
+
+    header = ["method", "seed", "n_trials", *[f"best_at_{m}_min" for m in TABLE_MINUTES]]
+    rows = []
+    for r in results:
+        rows.append([r["method"], r["seed"], r["n_trials"], *[best_at(r, 60.0 * m) for m in TABLE_MINUTES]])
+    for method in METHODS:
+        runs = [r for r in results if r["method"] == method]
+        if len(runs) > 1:
+            for stat, fn in (("min", np.min), ("median", np.median), ("max", np.max)):
+                cells = []
+                for m in TABLE_MINUTES:
+                    vals = [best_at(r, 60.0 * m) for r in runs]
+                    cells.append(float(fn(vals)) if all(v is not None for v in vals) else None)
+                rows.append([method, stat, "", *cells])
+    return header, rows
 
 
 def plot(results: list[dict], path: Path, title: str) -> None:
@@ -92,7 +139,7 @@ def plot(results: list[dict], path: Path, title: str) -> None:
     from seattune import _io
 
     fig, ax = plt.subplots(figsize=(8, 5))
-    colours = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red")))
+    colours = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
     for r in results:
         pts = [(p["t_s"], p["best_feasible"]) for p in r["trials"] if p["best_feasible"] is not None]
         if not pts:
@@ -122,6 +169,8 @@ def main(argv=None) -> None:
     ap.add_argument("--budget-s", type=float, default=180.0)
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--out", default="results/bench/methods")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="Only gather the runs already in --out into summary.json, table.csv and the figure.")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)  # method:seed, run in this process
     a = ap.parse_args(argv)
     out = Path(a.out)
@@ -131,19 +180,24 @@ def main(argv=None) -> None:
         (out / f"{method}-{seed}" / "result.json").write_text(json.dumps(r, indent=1))
         return
     results = []
-    for seed in [int(s) for s in a.seeds.split(",")]:
+    for seed in [] if a.summary_only else [int(s) for s in a.seeds.split(",")]:
         for method in a.methods.split(","):
             subprocess.run([sys.executable, "-m", "seattune.benchmarks.methods", "--study", a.study, "--budget-s",
                             str(a.budget_s), "--n-jobs", str(a.n_jobs), "--out", str(out), "--one",
                             f"{method}:{seed}"], check=True)
-    for seed in [int(s) for s in a.seeds.split(",")]:  # with the methods' earlier results in --out
-        for method in METHODS:
-            f = out / f"{method}-{seed}" / "result.json"
-            if f.exists():
-                results.append(json.loads(f.read_text()))
-    (out / "summary.json").write_text(json.dumps(
-        [{k: r[k] for k in ("method", "seed", "budget_s", "wall_s", "n_trials", "best_feasible")} for r in results],
-        indent=1))
+    for f in sorted(out.glob("*-*/result.json")):  # every run in --out, this call's and earlier ones
+        r = json.loads(f.read_text())
+        if r["budget_s"] == a.budget_s:
+            results.append(r)
+    results.sort(key=lambda r: (METHODS.index(r["method"]), r["seed"]))
+    keys = ("method", "seed", "budget_s", "wall_s", "n_trials", "n_jobs", "load_average_1_5_15_min", "best_feasible")
+    (out / "summary.json").write_text(json.dumps([{k: r.get(k) for k in keys} for r in results], indent=1))
+    from seattune import _io
+
+    header, rows = table(results)
+    _io.write_csv(out / "table.csv", header, rows)
+    for row in [header, *rows]:
+        print("  ".join(f"{c:.4f}" if isinstance(c, float) else str(c) for c in row))
     plot(results, out / "best_feasible_vs_time.png",
          f"{Path(a.study).name}: best feasible value against wall time, {a.budget_s:g} s per method, "
          f"{a.n_jobs} workers")

@@ -19,7 +19,7 @@ from optuna.distributions import CategoricalDistribution, FloatDistribution, Int
 from seattune.optimize._loop import heartbeat_interval
 from seattune.optimize import _definition
 from seattune.optimize._records import compact_pulses
-from seattune.optimize._runner import (create_or_load, fail_stale_trials, open_storage, paper_design,
+from seattune.optimize._runner import (_label, create_or_load, fail_stale_trials, open_storage, paper_design,
                                       sole_run)
 from seattune.optimize.problem import TuningProblem
 from seattune.optimize.smooth_objective import build_smooth_objective
@@ -114,23 +114,12 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
 
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
 
-    if any(v.kind != "float" for v in study.variables):
-        raise ValueError("gradient-based tuning needs continuous (float) design variables")
-    storage = open_storage(storage_url)
-    ostudy = create_or_load(study, storage)
-    _definition.record(ostudy, study, allow_changed=allow_changed_problem)
-    if heartbeat_interval(storage) is None:  # with a heartbeat, live workers' trials must stay RUNNING
-        with sole_run(storage_url):
-            fail_stale_trials(ostudy)
-    design, origin = start_point(study, ostudy, hybrid)
+    ostudy, design, origin = prepare(study, storage_url, hybrid, allow_changed_problem)
     problem = TuningProblem(study)
     sign = -1.0 if study.objectives[0].direction == "maximize" else 1.0
-    lo = np.array([v.internal_bounds[0] for v in study.variables])
-    span = np.array([v.internal_bounds[1] - v.internal_bounds[0] for v in study.variables])
-    to_design = lambda u: {v.name: min(max(v.from_internal(xi), v.lower), v.upper)  # no rounding past a bound
-                           for v, xi in zip(study.variables, lo + span * u)}
-    x = np.array([v.to_internal(min(max(design[v.name], v.lower), v.upper)) for v in study.variables])
-    u = np.clip((x - lo) / span, 0.0, 1.0)
+    box = UnitBox(study)
+    lo, span, to_design = box.lo, box.span, box.design
+    u = box.unit(design)
     ev = problem.evaluate(to_design(u))
     current = (violation(problem, ev.constraints), sign * ev.values[0])
     echo(f"start ({origin}): exact objective {ev.values[0]:.6f}, violation {current[0]:.4g}")
@@ -186,7 +175,9 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
         history.append({"eps": eps, "smooth_objective": float(sign * fun), "iterations": nit,
                         "message": message, "exact_objective": float(ev_new.values[0]),
                         "violation": cand[0], "accepted": accepted})
-        last_trial = _record(ostudy, study, problem, to_design(u_new), ev_new, origin, schedule, history, eps, accepted)
+        last_trial = record_trial(ostudy, study, problem, to_design(u_new), ev_new, {
+            "origin": "gradient", "start": origin, "schedule": list(schedule), "history": list(history),
+            "level_eps": eps, "accepted": accepted, "pulses": compact_pulses(ev_new)})
         if accepted:
             u, current, best_trial = u_new, cand, last_trial
     return best_trial or last_trial
@@ -196,14 +187,51 @@ class _OutOfTime(Exception):
     pass
 
 
-def _record(ostudy, study, problem, design, ev, origin, schedule, history, eps, accepted):
-    """Add one level's exact result to the study now (a killed run keeps the levels it finished)."""
+def prepare(study: StudyDefinition, storage_url: str, hybrid: bool, allow_changed: bool):
+    """The study in its storage (definition recorded, stale trials failed) and the start:
+    (optuna study, start design, what the start is)."""
+    if any(v.kind != "float" for v in study.variables):
+        raise ValueError("gradient-based tuning needs continuous (float) design variables")
+    if len(study.objectives) != 1:
+        raise ValueError(f"gradient-based tuning needs one objective, the study has {len(study.objectives)}")
+    storage = open_storage(storage_url)
+    ostudy = create_or_load(study, storage)
+    _definition.record(ostudy, study, allow_changed=allow_changed)
+    _label(ostudy, study)
+    if heartbeat_interval(storage) is None:  # with a heartbeat, live workers' trials must stay RUNNING
+        with sole_run(storage_url):
+            fail_stale_trials(ostudy)
+    design, origin = start_point(study, ostudy, hybrid)
+    return ostudy, design, origin
+
+
+def record_trial(ostudy, study, problem, design, ev, attrs: dict):
+    """Add one exact evaluation to the study now (a killed run keeps what it recorded), with the
+    user attributes ``attrs`` beside the constraints, feasibility and the study's definition hash."""
     trial = optuna.trial.create_trial(
         params=design, distributions={v.name: _distribution(v) for v in study.variables},
         values=list(ev.values), system_attrs={"constraints": list(ev.constraints)},  # as record_constraints
-        user_attrs={"origin": "gradient", "start": origin, "schedule": list(schedule), "history": list(history),
-                    "level_eps": eps, "accepted": accepted,
-                    "constraints": dict(zip(problem.constraint_names, ev.constraints)), "feasible": ev.feasible,
-                    "pulses": compact_pulses(ev), _definition.TRIAL_ATTR: study.file_sha256})
+        user_attrs={**attrs, "constraints": dict(zip(problem.constraint_names, ev.constraints)),
+                    "feasible": ev.feasible, _definition.TRIAL_ATTR: study.file_sha256})
     ostudy.add_trial(trial)
     return ostudy.trials[-1]
+
+
+class UnitBox:
+    """The design variables scaled to [0, 1] between their bounds (in internal coordinates: log10
+    for log-scale variables)."""
+
+    def __init__(self, study: StudyDefinition):
+        if any(v.kind != "float" for v in study.variables):
+            raise ValueError("gradient-based tuning needs continuous (float) design variables")
+        self.variables = study.variables
+        self.lo = np.array([v.internal_bounds[0] for v in study.variables])
+        self.span = np.array([v.internal_bounds[1] - v.internal_bounds[0] for v in study.variables])
+
+    def unit(self, design) -> np.ndarray:
+        x = np.array([v.to_internal(min(max(design[v.name], v.lower), v.upper)) for v in self.variables])
+        return np.clip((x - self.lo) / self.span, 0.0, 1.0)
+
+    def design(self, u) -> dict[str, float]:
+        return {v.name: min(max(v.from_internal(xi), v.lower), v.upper)  # no rounding past a bound
+                for v, xi in zip(self.variables, self.lo + self.span * np.asarray(u))}

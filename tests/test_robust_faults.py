@@ -178,6 +178,6 @@ def test_shipped_robust_study_is_valid():
 
 def test_gradient_and_dask_refuse_a_study_with_faults(tmp_path):
     f = _files(tmp_path, 'file = "../sets/f.toml"')
-    for args in (["--gradient"], ["--backend", "dask", "--scheduler", "tcp://127.0.0.1:1"]):
+    for args in (["--gradient", "--gradient-from", "smooth"], ["--backend", "dask", "--scheduler", "tcp://127.0.0.1:1"]):
         r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), *args])
         assert r.exit_code == 2 and "[faults]" in r.output, r.output

@@ -235,7 +235,7 @@ def test_gradient_result_is_reevaluated_exactly_into_the_same_study(tmp_path):
     f = _study(tmp_path, name="hyb", n=2)
     f.write_text(f.read_text().replace('kind = "score"', 'kind = "capping_percent"'))
     assert CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)]).exit_code == 0
-    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--hybrid", "--smoothing", "1.0",
+    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--hybrid", "--gradient-from", "smooth", "--smoothing", "1.0",
                                  "--iterations", "2", "--no-jit"])
     assert r.exit_code == 0, r.output
     st = optuna.load_study(study_name="hyb", storage=_journal(str(tmp_path / "hyb" / "journal.log")))

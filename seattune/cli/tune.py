@@ -39,22 +39,27 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
               help="PostgreSQL/MySQL storages: a running trial without a heartbeat for this many seconds is "
                    "failed and retried once by the next worker [default: 30].")
 @click.option("--gradient", is_flag=True,
-              help="Gradient-based tuning (SLSQP on the smooth objective, exact AD gradients) from the "
-                   "model defaults; the result is re-evaluated exactly and added to the study.")
+              help="Gradient-based tuning from the model defaults (the paper's design); every exact "
+                   "evaluation is added to the study.")
 @click.option("--hybrid", is_flag=True, help="Like --gradient, starting from the best feasible black-box trial.")
-@click.option("--smoothing", default="0.01", show_default=True,
-              help="Smoothing continuation schedule for --gradient/--hybrid (comma-separated eps).")
+@click.option("--gradient-from", "gradient_from", type=click.Choice(["differences", "smooth"]),
+              default="differences", show_default=True,
+              help="differences: trust region on the exact model, gradients by central differences "
+                   "(--n-jobs processes); smooth: SLSQP on the smooth model's AD gradient per smoothing level "
+                   "(on the shipped studies that gradient does not point where the exact objective goes).")
+@click.option("--smoothing", default=None,
+              help="--gradient-from smooth: smoothing continuation schedule (comma-separated eps) [default: 0.01].")
 @click.option("--iterations", type=click.IntRange(min=1), default=20, show_default=True,
-              help="SLSQP iterations per smoothing level.")
+              help="Trust-region iterations, or SLSQP iterations per smoothing level.")
 @click.option("--jit/--no-jit", default=True, show_default=True,
-              help="Compile the gradient's reverse-mode step (minutes once; much faster evaluations).")
+              help="--gradient-from smooth: compile the reverse-mode step (minutes once; faster evaluations).")
 @click.option("--allow-changed-problem", is_flag=True,
               help="Resume a study although the study file now defines another problem (seat, pulses, "
                    "objectives, constraints, fixed values, design variables) than the study was created with.")
 @RESULTS
 @click.pass_context
 def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, scheduler, heartbeat_s, grace_s, gradient,
-         hybrid, smoothing, iterations, jit, allow_changed_problem, results_dir):
+         hybrid, gradient_from, smoothing, iterations, jit, allow_changed_problem, results_dir):
     """Run or resume a tuning study (running it again continues where it stopped).
 
     Several commands, on one machine or several, may run on one PostgreSQL storage at once:
@@ -71,24 +76,33 @@ def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, schedul
         raise click.BadParameter("a study with [faults] runs on this machine's processes (--n-jobs), not on Dask",
                                  param_hint="--backend")
     if gradient or hybrid:
-        if study.occupants != ("m50",):
-            raise click.BadParameter("the gradient path runs the m50 occupant only; the study's [study] occupant "
-                                     "is another (use the black-box methods)", param_hint="--gradient/--hybrid")
-        if study.faults is not None:
-            raise click.BadParameter("the gradient path runs the nominal model only; the study has [faults] "
-                                     "(use the black-box methods)", param_hint="--gradient/--hybrid")
+        if gradient_from == "smooth" and study.occupants != ("m50",):
+            raise click.BadParameter("the smooth gradient runs the m50 occupant only; the study's [study] occupant "
+                                     "is another (use --gradient-from differences)", param_hint="--gradient-from")
+        if gradient_from == "smooth" and study.faults is not None:
+            raise click.BadParameter("the smooth gradient runs the nominal model only; the study has [faults] "
+                                     "(use --gradient-from differences)", param_hint="--gradient-from")
         import optuna
 
-        from seattune.optimize.gradient import run_gradient
+        from seattune.optimize.gradient import DEFAULT_SCHEDULE, run_gradient
+        from seattune.optimize.trust_region import run_trust_region
 
+        if gradient_from == "differences" and smoothing is not None:
+            raise InputError("--smoothing", f"{smoothing!r}: only --gradient-from smooth has smoothing levels")
         try:
-            schedule = [float(x) for x in smoothing.split(",")]
+            schedule = list(DEFAULT_SCHEDULE) if smoothing is None else [float(x) for x in smoothing.split(",")]
             assert schedule and all(x > 0 for x in schedule)
         except (ValueError, AssertionError):
             raise InputError("--smoothing", f"{smoothing!r}: expected positive numbers like 0.3,0.1,0.03") from None
         try:
-            trial = run_gradient(study, storage_url=url, hybrid=hybrid, schedule=schedule, max_iterations=iterations,
-                                 jit=jit, allow_changed_problem=allow_changed_problem, echo=click.echo)
+            if gradient_from == "differences":
+                trial = run_trust_region(study, storage_url=url, hybrid=hybrid, n_jobs=n_jobs, max_iterations=iterations,
+                                         timeout_s=timeout_s, allow_changed_problem=allow_changed_problem,
+                                         echo=click.echo)
+            else:
+                trial = run_gradient(study, storage_url=url, hybrid=hybrid, schedule=schedule,
+                                     max_iterations=iterations, jit=jit, timeout_s=timeout_s,
+                                     allow_changed_problem=allow_changed_problem, echo=click.echo)
         except ValueError as exc:
             raise InputError(str(study_file), str(exc)) from None
         click.echo(f"gradient-based result added as trial {trial.number} (start: {trial.user_attrs['start']}): "
