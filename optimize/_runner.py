@@ -232,8 +232,10 @@ def paper_design(study: StudyDefinition) -> dict[str, float]:
     """The model defaults of the design variables (for the semiactive seat: the paper's Tables 2-4)."""
     from seattune.model.system import model_parameters
 
+    from seattune.optimize.space import design_of
+
     defaults = {p.name: p.default for p in model_parameters(study.seat, controller=study.controller)}
-    return {v.name: defaults[v.name] for v in study.variables}
+    return design_of(study.variables, {**defaults, **study.fixed})
 
 
 def suggest(trial: optuna.Trial, study: StudyDefinition) -> dict[str, float]:

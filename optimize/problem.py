@@ -47,6 +47,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from seattune.optimize.space import model_values
 from seattune.optimize.study import Constraints, StudyDefinition
 from seattune.pulses.io import resolve_pulses
 from seattune.pulses.library import pulse_metrics
@@ -142,6 +143,10 @@ class TuningProblem:
         # equally (objectives are then means over occupants, worst/packaging/constraints over all)
         n_occ = len(study.occupants)
         self.weights = np.tile(w / w.sum(), n_occ) / n_occ
+        from seattune.model.system import model_parameters
+
+        self._base = {**{p.name: p.default for p in model_parameters(study.seat, controller=study.controller)},
+                      **study.fixed}
         self.protocol = load_protocol(study.protocol)
         self.rotation_sets = rotation_sets(self.protocol)
         if study.faults is not None and client is not None:
@@ -155,8 +160,10 @@ class TuningProblem:
         return [o.label for o in self.study.objectives]
 
     def parameters(self, design: Mapping[str, float]) -> dict[str, float]:
-        """Model parameter overrides of a design: the study's fixed values plus the design."""
-        return {**self.study.fixed, **design}
+        """Model parameter overrides of a design (Optuna names -> values): the study's fixed
+        values plus the design's model values (:func:`~seattune.optimize.space.model_values`:
+        step variables added to their origins)."""
+        return {**self.study.fixed, **model_values(self.study.variables, design, self._base)}
 
     def evaluate(self, design: Mapping[str, float]) -> Evaluation:
         if self.study.faults is not None:

@@ -104,12 +104,24 @@ def paper_lines(ostudy, definition: StudyDefinition | None) -> list[str]:
     return [line, f"  {feasibility_text(definition, paper)}"]
 
 
+def param_lines(definition: StudyDefinition | None, params) -> list[str]:
+    """A trial's parameters, a line each; a step variable as the model value it gives and the step."""
+    steps = {v.name: v for v in definition.variables if v.step_from} if definition is not None else {}
+    if not steps:
+        return [f"  {k} = {v:.6g}" for k, v in params.items()]
+    from seattune.optimize.problem import TuningProblem
+
+    values = TuningProblem(definition).parameters(dict(params))
+    return [f"  {steps[k].parameter} = {values[steps[k].parameter]:.6g} ({k} = {v:.6g})" if k in steps
+            else f"  {k} = {v:.6g}" for k, v in params.items()]
+
+
 def best_lines(ostudy, definition: StudyDefinition | None, best) -> list[str]:
     """The best feasible trial against the paper's design: objective and score, and per criterion
     on SN16 and TR24 (a table)."""
     names = ostudy.user_attrs.get("objectives") or ["objective_0"]
     lines = [f"best feasible: trial {best.number}, {names[0]} = {best.value:.5g}"]
-    lines += [f"  {k} = {v:.6g}" for k, v in best.params.items()]
+    lines += param_lines(definition, best.params)
     if definition is not None:
         lines.append(f"  {constraint_text(definition, constraint_values(definition, best) or [], pulse_records(best.user_attrs.get('pulses')))}")
     paper = paper_trial(ostudy.get_trials(deepcopy=False))

@@ -127,7 +127,9 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     p = ca.MX(ca.DM(base))
     for j, v in enumerate(variables):
         value = 10 ** theta[j] if v.log else theta[j]
-        p[names.index(v.name)] = value
+        if v.step_from is not None:  # a step variable: added to its origin (set before it, or the base)
+            value = value + p[names.index(v.step_from)]
+        p[names.index(v.parameter)] = value
     p[names.index("smoothing.eps")] = eps_sym
     design0 = {v.name: v.from_internal(x) for v, x in zip(variables, theta0)}
     step, control = compiled_steps(study.seat, study.controller, jit)

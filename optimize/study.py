@@ -57,6 +57,12 @@ A study file::
     log = true
     # kind = "int": the integers in [lower, upper] (at least one); kind = "choice", choices = [...]
 
+    [[parameters]]                       # a step variable: control.a2 = control.a1 + x, x in
+    name = "control.a2"                  # [-40, 0] (ordered set-points; Optuna name
+    step_from = "control.a1"             # "control.a2 - control.a1"; the origin a variable listed
+    lower = -40.0                        # before it, or a fixed value / model default;
+    upper = 0.0                          # optimize/space.py)
+
     [faults]                             # optional: tune for robustness to fault scenarios
     file = "faults/prototype.toml"       # a fault set (seattune/model/faults.py); relative: to the
                                          # study file's folder
@@ -461,8 +467,9 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
             raise InputError(f"{w}: fixed.{k}", f"{v!r}: expected a finite number ({declared[k].unit})")
         if not declared[k].lower <= v <= declared[k].upper:
             raise InputError(f"{w}: fixed.{k}", f"{v} outside [{declared[k].lower}, {declared[k].upper}] {declared[k].unit}")
-    variables = parse_design_variables(_get(data, "parameters", list, w, required=True), w, declared)
-    clash = sorted(set(fixed) & {v.name for v in variables})
+    variables = parse_design_variables(_get(data, "parameters", list, w, required=True), w, declared,
+                                       {**{k: d.default for k, d in declared.items()}, **fixed})
+    clash = sorted(set(fixed) & {v.parameter for v in variables})
     if clash:
         raise InputError(f"{w}: fixed", f"{clash} are also design variables")
     if method in ("cmaes", "gp", "qmc") and any(v.kind == "choice" for v in variables):

@@ -82,8 +82,9 @@ def _write(path: Path, ostudy, t, definition) -> None:
     from seattune.optimize.problem import TuningProblem
 
     names = ostudy.user_attrs.get("objectives") or [f"objective_{i}" for i in range(len(ostudy.directions))]
-    values = {**definition.fixed, **t.params}
-    ev = TuningProblem(definition).evaluate(dict(t.params))  # the per-pulse criteria, recomputed
+    problem = TuningProblem(definition)
+    values = problem.parameters(dict(t.params))  # model parameters (step variables resolved)
+    ev = problem.evaluate(dict(t.params))  # the per-pulse criteria, recomputed
     reproduced = list(ev.values) == list(t.values)
     if not reproduced:
         log.warning("trial %d: recomputed objectives %s differ from the recorded %s (the model changed since?)",
