@@ -31,7 +31,7 @@ def compact_pulses(ev) -> dict:
     return {"name": [p.pulse for p in ev.pulses], "limits": [p.limits for p in ev.pulses],
             "points": [round(float(p.score.get("points", float("nan"))), 4) for p in ev.pulses],
             "criteria": {p.pulse: {k: (None if v is None else float(f"{v:.6g}")) for k, v in p.criteria.items()}
-                         for p in ev.pulses if p.pulse in DETAIL_PULSES and p.criteria}}
+                         for p in ev.pulses if p.pulse.split("@")[0] in DETAIL_PULSES and p.criteria}}
 
 
 def pulse_records(recorded) -> list[dict]:

@@ -140,7 +140,9 @@ def best_lines(ostudy, definition: StudyDefinition | None, best) -> list[str]:
     if not paper.user_attrs.get("feasible"):
         lines.append("  (the paper's design itself is infeasible, see above)")
     if definition is not None:
-        lines += criterion_table(paper, best, definition.protocol)
+        occupants = definition.occupants
+        pulses = TABLE_PULSES if len(occupants) == 1 else [f"{p}@{o}" for o in occupants for p in TABLE_PULSES]
+        lines += criterion_table(paper, best, definition.protocol, pulses)  # robust studies: SN16@f05
     return lines
 
 
@@ -173,9 +175,9 @@ def criterion_table(paper, best, protocol: str, pulses: Sequence[str] = TABLE_PU
     if not rows:
         return []
     out = [f"per criterion, best (trial {best.number}) against the paper's (trial {paper.number}):",
-           f"  {'pulse':6s} {'criterion':22s} {'unit':8s} {'limits':24s} {'paper':>9s} {'best':>9s} {'change':>9s}"]
+           f"  {'pulse':9s} {'criterion':22s} {'unit':8s} {'limits':24s} {'paper':>9s} {'best':>9s} {'change':>9s}"]
     for pulse, name, unit, ref, a, b in rows:
-        out.append(f"  {pulse:6s} {name:22s} {unit:8s} {ref:24s} {a:9.4g} {b:9.4g} {b - a:+9.3g}")
+        out.append(f"  {pulse:9s} {name:22s} {unit:8s} {ref:24s} {a:9.4g} {b:9.4g} {b - a:+9.3g}")
     return out
 
 

@@ -199,3 +199,30 @@ def test_robust_study_aggregates_over_occupants(tmp_path):
     assert [e.pulse for e in ev.pulses] == ["SN16@f05", "TR24@f05", "SN16@m95", "TR24@m95"]
     single = TuningProblem(_study(tmp_path, 'occupant = "f05"')).evaluate(design)
     assert single.values[0] == pytest.approx(sum(points["f05"]) / 2, rel=1e-12)
+
+
+def test_tune_of_a_robust_study_tables_each_occupants_criteria(tmp_path):
+    """The summary's per-criterion table (a trial against the paper's design) has a row block per
+    (pulse, occupant) record, named SN16@f05 as the records are."""
+    import optuna
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+    from seattune.optimize.report import best_lines
+
+    text = STUDY.format(occupant='occupant = ["f05", "m95"]\nname = "r"\nstart_from_paper = true\n'
+                                 '[method]\nname = "random"')
+    text = text.replace('[[objectives]]\nkind = "robustness"\nof = "score"\nmeasure = "worst"\n', "")
+    path = tmp_path / "studies" / "r.toml"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text.replace("n_trials = 1", "n_trials = 2"))
+    r = CliRunner().invoke(cli, ["tune", str(path), "--results", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    st = optuna.load_study(study_name="r", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "r" / "journal.log"))))
+    from seattune.optimize.study import load_study
+
+    lines = "\n".join(best_lines(st, load_study(path), st.trials[1]))  # trial 0 is the paper's
+    for record in ("SN16@f05", "TR24@f05", "SN16@m95", "TR24@m95"):
+        assert f"  {record} " in lines, lines
+    assert "Ftn" in lines
