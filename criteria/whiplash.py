@@ -34,18 +34,15 @@ from typing import Mapping
 
 import numpy as np
 
+from seattune.criteria import definitions as D
+from seattune.criteria.backend import EXACT
+from seattune.criteria.definitions import (CFC_ACCEL, CFC_NECK, G, NKM_FINT_N,  # noqa: F401 (re-exported)
+                                           NKM_MINT_EXTENSION_NM, NKM_MINT_FLEXION_NM)
 from seattune.criteria.filters import cfc_filter
 from seattune.criteria.schema import TimeSeries
 from seattune.errors import InputError
 
-G = 9.80665  # standard gravity, m/s^2 (T1a in g)
-CFC_ACCEL = 60   # head, T1 accelerations and head velocity
-CFC_NECK = 600   # neck forces and moments
 CONTACT_THRESHOLD_N = 1.0
-#: Nkm intercepts (Schmitt et al. 2002): shear both directions; flexion; extension.
-NKM_FINT_N = 845.0
-NKM_MINT_FLEXION_NM = 88.1
-NKM_MINT_EXTENSION_NM = 47.5
 
 REBOUND_DROP_M_S = 0.02
 """The rebound peak is the first running maximum of the head's forward velocity after T-HRC(end)
@@ -187,8 +184,7 @@ def nic_series(a_t1: np.ndarray, a_head: np.ndarray, dt: float, i0: int = 0) -> 
     v_rel(T0) = 0. Returns an array for samples ``i0:``.
     """
     a_rel = np.asarray(a_t1, dtype=float)[i0:] - np.asarray(a_head, dtype=float)[i0:]
-    v_rel = np.concatenate([[0.0], np.cumsum(0.5 * (a_rel[1:] + a_rel[:-1]) * dt)])
-    return 0.2 * a_rel + v_rel ** 2
+    return 0.2 * a_rel + EXACT.cumtrapz(a_rel, dt) ** 2
 
 
 def nkm_quadrants(fx_n: np.ndarray, my_nm: np.ndarray) -> dict[str, float]:
@@ -202,16 +198,11 @@ def nkm_quadrants(fx_n: np.ndarray, my_nm: np.ndarray) -> dict[str, float]:
     """
     fx = np.asarray(fx_n, dtype=float)
     my = np.asarray(my_nm, dtype=float)
+    nkm = D.nkm_series(EXACT, fx, my)
     out = {}
-    for key, fsel, msel, mint in (
-        ("Nfa", fx >= 0, my >= 0, NKM_MINT_FLEXION_NM),
-        ("Nfp", fx <= 0, my >= 0, NKM_MINT_FLEXION_NM),
-        ("Nea", fx >= 0, my <= 0, NKM_MINT_EXTENSION_NM),
-        ("Nep", fx <= 0, my <= 0, NKM_MINT_EXTENSION_NM),
-    ):
-        sel = fsel & msel
-        vals = np.abs(fx[sel]) / NKM_FINT_N + np.abs(my[sel]) / mint
-        out[key] = float(vals.max()) if vals.size else 0.0
+    for key, sel in (("Nfa", (fx >= 0) & (my >= 0)), ("Nfp", (fx <= 0) & (my >= 0)),
+                     ("Nea", (fx >= 0) & (my <= 0)), ("Nep", (fx <= 0) & (my <= 0))):
+        out[key] = float(nkm[sel].max()) if sel.any() else 0.0
     return out
 
 
@@ -224,44 +215,26 @@ def compute_criteria(ts: TimeSeries, *, contact_threshold_n: float = CONTACT_THR
     :class:`UserWarning` is issued; then T-HRC(end) is the end of the record and HrCt ``inf``.
     """
     t = ts.time
-    dt = ts.dt
     i0 = t0_index(t)
-    acc = {k: _filtered(ts, k, CFC_ACCEL) for k in ("head_ax_m_s2", "t1_ax_m_s2", "head_vx_rel_m_s")}
-    neck = {k: _filtered(ts, k, CFC_NECK) for k in
-            ("upper_neck_fx_n", "upper_neck_fz_n", "upper_neck_my_nm", "lower_neck_fx_n", "lower_neck_my_nm")}
-    win, contact = criterion_windows(t, ts["hr_force_n"], acc["head_vx_rel_m_s"], windows,
+    signal = D.filtered_signals(ts, lambda name, x, cfc: _filtered(ts, name, cfc))
+    win, contact = criterion_windows(t, ts["hr_force_n"], signal("head_vx_rel_m_s"), windows,
                                      threshold_n=contact_threshold_n, source=ts.source)
     if contact is None:
         warnings.warn(f"{ts.source}: no head-restraint contact (hr_force_n > {contact_threshold_n:g} N) "
                       "at or after T0; the windows end at the end of the record, HrCt = inf",
                       UserWarning, stacklevel=2)
-        hrct_ms = math.inf
-    else:
-        hrct_ms = float(t[contact[0]]) * 1000.0
-    whole = slice(i0, t.size)
-    w = lambda name: win.get(name, whole)
+    values = D.evaluate(EXACT, window_inputs(signal, win, contact, t, ts.dt, frozenset(ts)))
+    return Criteria(**{k: None if v is None else float(v) for k, v in values.items()})
 
-    nic = nic_series(acc["t1_ax_m_s2"], acc["head_ax_m_s2"], dt, i0)
-    fx_u = neck["upper_neck_fx_n"]
-    nic_w = w("NIC")
-    return Criteria(
-        NIC=float(nic[nic_w.start - i0: nic_w.stop - i0].max()),
-        Nkm=max(nkm_quadrants(fx_u[w("Nkm")], neck["upper_neck_my_nm"][w("Nkm")]).values()),
-        vr=float(acc["head_vx_rel_m_s"][w("vr")].max()),
-        Fsh_pos=max(float(fx_u[w("Fsh_pos")].max()), 0.0),
-        Fsh_neg=max(float(-fx_u[w("Fsh_neg")].min()), 0.0),
-        Ftn=max(float(neck["upper_neck_fz_n"][w("Ftn")].max()), 0.0),
-        MyU=float(np.abs(neck["upper_neck_my_nm"][w("MyU")]).max()),
-        FshL=float(np.abs(neck["lower_neck_fx_n"][w("FshL")]).max()),
-        MyL=float(np.abs(neck["lower_neck_my_nm"][w("MyL")]).max()),
-        T1a=float(np.abs(acc["t1_ax_m_s2"][w("T1a")]).max()) / G,
-        HrCt=hrct_ms,
-        NDI_neg=_optional(ts, i0, ("theta_oc_c1_deg", "theta_c7_t1_deg"), lambda v: max(0.0, float(-v.min()))),
-        NDI_pos=_optional(ts, i0, ("theta_oc_c1_deg", "theta_c7_t1_deg"), lambda v: max(0.0, float(v.max()))),
-        xsp_max_cm=_optional(ts, i0, ("seatpan_x_m",), lambda v: 100.0 * v.max()),
-        xsb_max_cm=_optional(ts, i0, ("seatback_top_x_m",), lambda v: 100.0 * v.max()),
-        seatback_rot_max_deg=_optional(ts, i0, ("seatback_rot_deg",), lambda v: v.max()),
-    )
+
+def window_inputs(signal, win: Mapping[str, slice], contact, time_s, dt: float, names) -> D.Inputs:
+    """The :class:`~seattune.criteria.definitions.Inputs` of a record: ``win`` and ``contact``
+    from :func:`criterion_windows`; criteria without a window take the record from T0, HrCt is
+    the time of the first contact sample (ms; ``inf`` without contact)."""
+    i0, n = t0_index(time_s), len(time_s)
+    whole = slice(i0, n)
+    hrct_ms = math.inf if contact is None else float(time_s[contact[0]]) * 1000.0
+    return D.Inputs(signal, lambda name: win.get(name, whole), i0, n, dt, hrct_ms, frozenset(names))
 
 
 def _filtered(ts: TimeSeries, name: str, cfc: int) -> np.ndarray:
@@ -270,11 +243,3 @@ def _filtered(ts: TimeSeries, name: str, cfc: int) -> np.ndarray:
         return cfc_filter(ts[name], ts.dt, cfc)
     except InputError as exc:
         raise InputError(f"{ts.source}: channel {name!r} (CFC {cfc})", exc.problem) from None
-
-
-def _optional(ts: Mapping[str, np.ndarray], i0: int, names: tuple[str, ...], reduce) -> float | None:
-    """``reduce`` of the sum of the channels ``names`` from T0, or None if one is absent."""
-    if not all(n in ts for n in names):
-        return None
-    total = sum(np.asarray(ts[n], dtype=float)[i0:] for n in names)
-    return float(reduce(total))
