@@ -50,6 +50,8 @@ import numpy as np
 from seattune.optimize.study import Constraints, StudyDefinition
 from seattune.pulses.io import resolve_pulses
 from seattune.pulses.library import pulse_metrics
+from seattune.criteria.backend import EXACT
+from seattune.scoring import rules
 from seattune.scoring.euroncap import capping_margin, hpl_margin, load_protocol
 from seattune.simulation.batch import PulseEvaluation, evaluate_pulses
 
@@ -207,9 +209,7 @@ class TuningProblem:
         return Evaluation(values, constraints, pulses, dict(per))
 
     def _capping(self, o, ev: PulseEvaluation) -> float:
-        weights = o.criteria or {k: 1.0 for k in ev.percent_of_capping}
-        total = sum(weights.values())
-        return sum(wc * min(ev.percent_of_capping.get(c, 0.0), 1e3) for c, wc in weights.items()) / total
+        return rules.capping_percent(EXACT, ev.percent_of_capping, o.criteria)
 
     def margin(self, o, ev: PulseEvaluation) -> float:
         """The ``score_margin`` margin of one pulse, in points (0 on a capped pulse)."""

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from seattune.criteria.whiplash import compute_criteria
 from seattune.optimize.smooth_objective import (_smooth_criteria, _smooth_margin, _smooth_model, _smooth_score,
                                                 compiled_steps)
 from seattune.scoring.euroncap import load_protocol
@@ -59,8 +58,7 @@ class Row:
 
 def _quantities(ev_exact, ts_exact, ch, lim, eps, protocol):
     crit = _smooth_criteria(ch, ts_exact, SimulationOptions().step_s, eps, protocol.criterion_windows)
-    hrct = compute_criteria(ts_exact).HrCt
-    pts, cap = _smooth_score(crit, lim, eps, hrct=hrct)
+    pts, cap = _smooth_score(crit, lim, eps)
     margin = cap * _smooth_margin(crit, lim, eps, "hpl")
     return crit, pts, margin
 

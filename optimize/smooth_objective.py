@@ -6,8 +6,10 @@ log-scale variables): the smooth model's trajectory and output channels (the sim
 composition, :func:`~seattune.simulation.integrator.build_trajectory`), the CFC filters (each
 an exact linear map, the matrix of ``cfc_filter`` itself, entries below 1e-10 of the largest
 dropped), the criteria with every maximum a log-sum-exp with
-temperature ``eps * scale``, and the Euro NCAP score with smooth sliding scales, capping and
-deduction. Choices: the time windows that depend on the first head-restraint contact (the NIC
+temperature ``eps * scale``, and the Euro NCAP score with smooth sliding scales, capping, joint
+caps and deductions: the same definitions as the exact criteria and score
+(``seattune.criteria.definitions``, ``seattune.scoring.rules``) evaluated with the smooth
+backend (``seattune.criteria.backend.Smooth``). Choices: the time windows that depend on the first head-restraint contact (the NIC
 window, the rebound window) and HrCt are taken from the exact model at the start point and held
 fixed (their boundaries move in steps of one sample, which has no gradient).
 As eps -> 0 every smooth criterion tends to the exact one on those windows.
@@ -21,17 +23,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from seattune.criteria import whiplash as W
+from seattune.criteria import definitions as D
+from seattune.criteria.backend import Smooth
+from seattune.criteria.definitions import SCALES  # noqa: F401 (the smoothing scale of each criterion)
 from seattune.criteria.filters import cfc_filter
-from seattune.criteria.whiplash import compute_criteria, criterion_windows
+from seattune.criteria.whiplash import criterion_windows, window_inputs
 from seattune.optimize.problem import TuningProblem
+from seattune.scoring import rules
 from seattune.simulation.integrator import build_output_step, build_trajectory
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
-
-SCALES = {"NIC": 1.0, "Nkm": 0.01, "vr": 0.05, "Fsh_pos": 5.0, "Fsh_neg": 5.0, "Ftn": 10.0, "MyU": 0.5,
-          "FshL": 5.0, "MyL": 0.5, "T1a": 0.2, "xsp_max_cm": 0.1, "xsb_max_cm": 0.1, "seatback_rot_max_deg": 0.2}
-"""Magnitude of each criterion at which smoothing may be noticed (its temperature is eps x this)."""
-
 
 @functools.lru_cache(maxsize=8)
 def filter_function(n: int, dt: float, cfc: int) -> ca.Function:
@@ -47,11 +47,6 @@ def filter_function(n: int, dt: float, cfc: int) -> ca.Function:
     L[np.abs(L) < 1e-9 * np.abs(L).max()] = 0.0
     x = ca.MX.sym("x", 1, n)
     return ca.Function(f"cfc{cfc}", [x], [ca.mtimes(x, ca.sparsify(ca.DM(L.T)))])
-
-
-def smax(v, temperature):
-    """Smooth maximum of the entries of row vector v: T log sum exp(v / T) (>= max(v))."""
-    return temperature * ca.logsumexp(ca.transpose(v) / temperature)
 
 
 @dataclass
@@ -157,6 +152,7 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
     n = options.n_steps
     scores, margins, capping, packaging, xsp, rot_high, capped = [], [], [], [], [], [], []
     exact_evs = problem.evaluate(design0).pulses
+    b = Smooth(eps)
     for i, (pulse, ev) in enumerate(zip(problem.pulses, exact_evs)):
         X, Y = X_all[:, i * n:(i + 1) * n], Y_all[:, i * n:(i + 1) * n]
         t_end = options.n_steps * options.step_s
@@ -165,15 +161,11 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
         ch = {nm: Y[k, :] for k, nm in enumerate(model.outputs)}
         ts_exact = sim_exact.run(pulse, problem.parameters(design0)).timeseries
         crit = _smooth_criteria(ch, ts_exact, options.step_s, eps, protocol.criterion_windows)
-        hrct = compute_criteria(ts_exact).HrCt
         lim = protocol.limit_sets[ev.limits]
-        pts, cap_factor = _smooth_score(crit, lim, eps, hrct=hrct)
-        crit["HrCt"] = hrct  # held at the start point's value (see the module docstring)
+        pts, cap_factor = _smooth_score(crit, lim, eps)
         scores.append(pts)
         capped.append(1 - cap_factor)
-        weights = objective.criteria or {c: 1.0 for c, cl in lim.criteria.items() if cl.cl}
-        capping.append(sum(wc * 100.0 * ca.fmin(crit[c], 10.0 * lim.criteria[c].cl) / lim.criteria[c].cl
-                           for c, wc in weights.items()) / sum(weights.values()))
+        capping.append(rules.capping_percent(b, rules.percent_of_capping(b, crit, lim), objective.criteria))
         if objective.kind == "score_margin":
             margins.append(cap_factor * _smooth_margin(crit, lim, eps, objective.margin))
         xsp.append(crit["xsp_max_cm"])
@@ -188,15 +180,15 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
     elif objective.kind == "capping_percent":
         J = ca.dot(w, ca.vertcat(*capping))
     else:
-        J = smax(ca.horzcat(*packaging), eps * 0.1)
+        J = b.max(ca.horzcat(*packaging), 0.1)
     if objective.direction == "maximize":
         J = -J  # the optimizers minimise
     c = study.constraints
     g = []
     if c.max_seatpan_stroke_cm is not None:
-        g.append(smax(ca.horzcat(*xsp), eps * 0.1) - c.max_seatpan_stroke_cm)
+        g.append(b.max(ca.horzcat(*xsp), 0.1) - c.max_seatpan_stroke_cm)
     if c.max_seatback_rotation_deg is not None and rot_high:
-        g.append(smax(ca.horzcat(*rot_high), eps * 0.2) - c.max_seatback_rotation_deg)
+        g.append(b.max(ca.horzcat(*rot_high), 0.2) - c.max_seatback_rotation_deg)
     if c.no_capping:
         g.append(ca.sum1(ca.vertcat(*capped)) - 0.5)
     G = ca.vertcat(*g) if g else ca.MX.zeros(0)
@@ -214,94 +206,25 @@ def _jit_with_reverse(step: ca.Function) -> ca.Function:
                        {**opts, "reverse_options": dict(opts)})
 
 
-def _smooth_criteria(ch, ts_exact, dt: float, eps: float, windows=None) -> dict:
+def _smooth_criteria(ch, ts_exact, dt: float, eps, windows=None) -> dict:
+    """Every criterion (seattune.criteria.definitions) of the output channels ``ch`` (1 x n rows)
+    with the smooth backend; the windows and HrCt are the exact run ``ts_exact``'s."""
     n = ch["head_ax_m_s2"].size2()
-    L60, L600 = filter_function(n, dt, W.CFC_ACCEL), filter_function(n, dt, W.CFC_NECK)
-    f60 = lambda name: L60(ch[name])
-    f600 = lambda name: L600(ch[name])
-    # the exact run's evaluation windows (the same definition as the exact criteria), as slices
-    win, _ = criterion_windows(ts_exact.time, ts_exact["hr_force_n"],
-                               cfc_filter(ts_exact["head_vx_rel_m_s"], dt, W.CFC_ACCEL), windows)
-    i0 = W.t0_index(ts_exact.time)
-    cols = lambda key: win.get(key, slice(i0, n))
-    T = lambda key: eps * SCALES[key]
-    a_rel = f60("t1_ax_m_s2") - f60("head_ax_m_s2")
-    v_rel = ca.horzcat(0, ca.cumsum(0.5 * (a_rel[:, 1:] + a_rel[:, :-1]) * dt, 1))
-    nic = 0.2 * a_rel + v_rel ** 2
-    fx, my = f600("upper_neck_fx_n"), f600("upper_neck_my_nm")
-    sabs = lambda x, s: ca.sqrt(x * x + (eps * s) ** 2)
-    nkm = sabs(fx, 5.0) / W.NKM_FINT_N + smax_pair(my / W.NKM_MINT_FLEXION_NM, -my / W.NKM_MINT_EXTENSION_NM, eps * 0.01)
-    w = lambda x, key: x[:, cols(key)]
-    out = {
-        "NIC": smax(w(nic, "NIC"), T("NIC")),
-        "Nkm": smax(w(nkm, "Nkm"), T("Nkm")),
-        "vr": smax(w(f60("head_vx_rel_m_s"), "vr"), T("vr")),
-        "Fsh_pos": smax(w(fx, "Fsh_pos"), T("Fsh_pos")),
-        "Fsh_neg": smax(w(-fx, "Fsh_neg"), T("Fsh_neg")),
-        "Ftn": smax(w(f600("upper_neck_fz_n"), "Ftn"), T("Ftn")),
-        "MyU": smax(w(sabs(my, 0.5), "MyU"), T("MyU")),
-        "FshL": smax(w(sabs(f600("lower_neck_fx_n"), 5.0), "FshL"), T("FshL")),
-        "MyL": smax(w(sabs(f600("lower_neck_my_nm"), 0.5), "MyL"), T("MyL")),
-        "T1a": smax(w(sabs(f60("t1_ax_m_s2"), 2.0), "T1a"), T("T1a") * W.G) / W.G,
-        "xsp_max_cm": smax(100.0 * ch["seatpan_x_m"], T("xsp_max_cm")),
-        "xsb_max_cm": smax(100.0 * ch["seatback_top_x_m"], T("xsb_max_cm")),
-        "seatback_rot_max_deg": smax(ch["seatback_rot_deg"], T("seatback_rot_max_deg")),
-    }
-    return out
+    signal = D.filtered_signals(ch, lambda name, x, cfc: filter_function(n, dt, cfc)(x))
+    win, contact = criterion_windows(ts_exact.time, ts_exact["hr_force_n"],
+                                     cfc_filter(ts_exact["head_vx_rel_m_s"], dt, D.CFC_ACCEL), windows)
+    return D.evaluate(Smooth(eps), window_inputs(signal, win, contact, ts_exact.time, dt, ch))
 
 
-def smax_pair(a, b, temperature):
-    """Element-wise smooth maximum of two row vectors."""
-    m = ca.fmax(a, b)
-    return m + temperature * ca.log(ca.exp((a - m) / temperature) + ca.exp((b - m) / temperature))
-
-
-def _softplus(x):
-    return ca.fmax(x, 0) + ca.log1p(ca.exp(-ca.fabs(x)))
-
-
-def _sigmoid(x, width):
-    return 0.5 * (1 + ca.tanh(x / (2 * width)))
-
-
-def _smooth_clip01(frac, eps: float):
-    """frac limited to [0, 1], smoothly (width eps * 0.1), as the sliding scale of the score."""
-    w = eps * 0.1
-    return frac + w * _softplus(-frac / w) - w * _softplus((frac - 1) / w)
-
-
-def _smooth_margin(crit, lim, eps: float, kind: str):
-    """Smooth ``score_margin`` margin of one pulse (seattune.scoring.euroncap.hpl_margin or
+def _smooth_margin(crit, lim, eps, kind: str):
+    """Smooth ``score_margin`` margin of one pulse (seattune.scoring.rules.hpl_margin or
     capping_margin), before the 'not capped' factor."""
-    if kind == "hpl":
-        return sum(cl.points * _smooth_clip01((cl.hpl - crit[name]) / (cl.lpl - cl.hpl), eps)
-                   for name, cl in lim.criteria.items() if cl.sliding and name in crit)
-    pct = [100.0 * crit[name] / cl.cl for name, cl in lim.criteria.items() if cl.cl and name in crit]
-    return lim.max_points * _smooth_clip01(1.0 - sum(pct) / len(pct) / 100.0, eps)
+    margin = rules.hpl_margin if kind == "hpl" else rules.capping_margin
+    return margin(Smooth(eps), crit, lim)
 
 
-def _smooth_score(crit, lim, eps: float, hrct: float):
-    """Smooth Euro NCAP points of one pulse and the smooth 'not capped' factor."""
-    points = 0
-    cap = 1
-    for name, cl in lim.criteria.items():
-        if name == "HrCt":
-            value = None
-            cap = cap * (0.0 if hrct > (cl.cl or float("inf")) else 1.0)
-            continue
-        if name not in crit:
-            continue
-        value = crit[name]
-        if cl.sliding:
-            frac = (cl.lpl - value) / (cl.lpl - cl.hpl)
-            w = eps * 0.1
-            frac = frac + w * _softplus(-frac / w) - w * _softplus((frac - 1) / w)  # smooth clip to [0, 1]
-            points = points + cl.points * frac
-        if cl.cl is not None:
-            cap = cap * (1 - _sigmoid(value - cl.cl, eps * 0.05 * cl.cl))
-    for d in lim.deductions:
-        if d.criterion in crit:
-            points = points - d.points * _sigmoid(crit[d.criterion] - d.above, eps * 0.5)
-    w = eps * 0.1
-    points = w * _softplus(points / w)  # floor at 0
-    return cap * points, cap
+def _smooth_score(crit, lim, eps):
+    """Smooth Euro NCAP points of one pulse and the smooth 'not capped' factor
+    (seattune.scoring.rules); a criterion the limit set names that ``crit`` lacks raises."""
+    b = Smooth(eps)
+    return rules.total(b, rules.criterion_points(b, crit, lim), rules.caps(b, crit, lim), rules.deduction(b, crit, lim))

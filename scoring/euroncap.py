@@ -10,14 +10,9 @@ each, optional ``description``): a joint cap caps the test only when every one o
 exceeds its limit (Euro NCAP 2026: T1 acceleration AND T-HRC(start)). Nothing in the code names
 a criterion: another protocol (another Euro NCAP version, JNCAP) is another file.
 
-Scoring of one test (Kaya & Himmetoglu 2024, Section 5.2):
-
-* a sliding-scale criterion (HPL and LPL given) earns ``points`` (default 1) at or below HPL,
-  0 at or above LPL, linearly in between;
-* a value strictly above its CL caps the test: 0 points in total;
-* a joint cap whose criteria are all strictly above their limits caps the test too;
-* each deduction rule whose criterion is strictly above ``above`` deducts its points;
-* the total is floored at 0 (a deduction never makes it negative).
+Scoring of one test (Kaya & Himmetoglu 2024, Section 5.2): the rules of
+:mod:`seattune.scoring.rules` (sliding scale, capping, joint caps, deductions, floor at 0),
+defined there once for the exact score here and the smooth one of the gradient path.
 """
 
 from __future__ import annotations
@@ -30,7 +25,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+from seattune.criteria.backend import EXACT
 from seattune.errors import InputError
+from seattune.scoring import rules
 
 _CRITERION_KEYS = {"unit", "hpl", "lpl", "cl", "points"}
 _DEDUCTION_KEYS = {"criterion", "above", "points", "unit", "description"}
@@ -328,51 +325,29 @@ def assign_limit_set(pulse: str, delta_v_kmh: float, protocol: Protocol,
 
 
 def _value(criteria: Mapping[str, Any], name: str) -> float:
-    if name not in criteria or criteria[name] is None:
-        raise InputError(f"criteria[{name!r}]", "missing: the limit set scores this criterion")
-    v = criteria[name]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v):
-        raise InputError(f"criteria[{name!r}]", f"{v!r}: expected a number")
-    return float(v)
+    return rules.value(EXACT, criteria, name)
 
 
 def sliding_points(value: float, lim: CriterionLimits) -> float:
     """Points on the HPL-LPL scale: full at or below HPL, 0 at or above LPL, linear between."""
-    if value <= lim.hpl:
-        return lim.points
-    if value >= lim.lpl:
-        return 0.0
-    return lim.points * (lim.lpl - value) / (lim.lpl - lim.hpl)
+    return rules.sliding_points(EXACT, value, lim)
 
 
 def score(criteria: Mapping[str, Any], limits: LimitSet) -> Score:
-    """Score one test's ``criteria`` (name -> value in the set's units) against ``limits``."""
-    points: dict[str, float] = {}
-    capped_by: list[str] = []
-    for name, lim in limits.criteria.items():
-        v = _value(criteria, name)
-        if lim.sliding:
-            points[name] = sliding_points(v, lim)
-        if lim.cl is not None and v > lim.cl:
-            capped_by.append(name)
-    for joint in limits.joint_caps:
-        if all(_value(criteria, c) > lim for c, lim in zip(joint.criteria, joint.limits)):
-            capped_by.append(joint.name)
-    deduction = sum(d.points for d in limits.deductions if _value(criteria, d.criterion) > d.above)
-    capped = bool(capped_by)
-    total = 0.0 if capped else max(0.0, sum(points.values()) - deduction)
-    return Score(float(total), points, capped, capped_by, float(deduction), limits.max_points)
+    """Score one test's ``criteria`` (name -> value in the set's units) against ``limits``
+    (the rules: :mod:`seattune.scoring.rules`)."""
+    points = rules.criterion_points(EXACT, criteria, limits)
+    cap_list = rules.caps(EXACT, criteria, limits)
+    deduction = rules.deduction(EXACT, criteria, limits)
+    total, _ = rules.total(EXACT, points, cap_list, deduction)
+    capped_by = [name for name, exceeded in cap_list if exceeded]
+    return Score(float(total), points, bool(capped_by), capped_by, float(deduction), limits.max_points)
 
 
 def percent_of_capping(criteria: Mapping[str, Any], limits: LimitSet) -> dict[str, float]:
     """Each criterion with a CL as a percentage of it (the paper's Figure 8 measure); a joint cap
     as the smallest of its criteria's percentages (it caps only when all reach 100 %)."""
-    out = {name: 100.0 * _value(criteria, name) / lim.cl
-           for name, lim in limits.criteria.items() if lim.cl is not None and lim.cl != 0}
-    for joint in limits.joint_caps:
-        if all(lim != 0 for lim in joint.limits):
-            out[joint.name] = min(100.0 * _value(criteria, c) / lim for c, lim in zip(joint.criteria, joint.limits))
-    return out
+    return rules.percent_of_capping(EXACT, criteria, limits)
 
 
 def hpl_margin(criteria: Mapping[str, Any], limits: LimitSet) -> float:
@@ -380,14 +355,10 @@ def hpl_margin(criteria: Mapping[str, Any], limits: LimitSet) -> float:
     criteria of ``points * clip((HPL - value) / (LPL - HPL), 0, 1)``, the sliding scale continued
     below the HPL for at most one more band (0 at or above the HPL). The score saturates at the
     HPL; this does not, so it ranks designs that earn full points."""
-    return float(sum(lim.points * min(max((lim.hpl - _value(criteria, name)) / (lim.lpl - lim.hpl), 0.0), 1.0)
-                     for name, lim in limits.criteria.items() if lim.sliding))
+    return float(rules.hpl_margin(EXACT, criteria, limits))
 
 
 def capping_margin(criteria: Mapping[str, Any], limits: LimitSet) -> float:
     """Headroom below the capping limits, in points: ``max_points * clip(1 - p / 100, 0, 1)``, p the
     mean of :func:`percent_of_capping` (the paper's Figure 8 measure)."""
-    pct = percent_of_capping(criteria, limits)
-    if not pct:
-        return 0.0
-    return float(limits.max_points * min(max(1.0 - sum(pct.values()) / len(pct) / 100.0, 0.0), 1.0))
+    return float(rules.capping_margin(EXACT, criteria, limits))
