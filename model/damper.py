@@ -58,7 +58,7 @@ from seattune.model.parameters import Parameter, ParameterSet
 __all__ = [
     "PARAMETERS", "STATES", "STATE_UNITS", "W_SCALE", "Z_SCALE",
     "default_parameters", "damper_coefficients", "damper_ydot", "damper_force", "damper_zdot",
-    "voltage_rate", "voltage_update", "z_ultimate", "z_update", "loop_simulation",
+    "voltage_rate", "voltage_update", "z_ultimate", "z_update", "z_substep", "loop_simulation",
 ]
 
 _TABLE1 = "Table 1, Lai & Liao 2002 via Kaya & Himmetoglu 2024"
@@ -271,6 +271,32 @@ def z_update(p: Mapping[str, Any], z0, w, h, sw: Switches):
 # --------------------------------------------------------------------------------------------
 # prescribed-motion loop simulation
 # --------------------------------------------------------------------------------------------
+
+
+def z_substep(index: Mapping[str, int], parameter_names, switches_of) -> "ExactSubstep":
+    """The damper's exact sub-step of z for the fixed-step integrator (``SeatModel.exact_substeps``).
+
+    Eq (2) depends on time only through the relative stroke s = (x - y) (while w keeps its
+    sign), so z at a stage state is :func:`z_update` from z at the step's start over the stroke
+    increment (x - y) since then. ``index``: the state indices (``q.seatpan_x``, ``damper.y``,
+    ``damper.z``), bound here; ``parameter_names`` the model's parameter order;
+    ``switches_of(pmap)`` the model's :class:`Switches` for a parameter mapping (the smoothing
+    width may be a parameter). ``damper.n`` is structural (2; parameter sets are checked).
+    """
+    from seattune.model.substep import ExactSubstep
+
+    ix, iy, iz = index["q.seatpan_x"], index["damper.y"], index["damper.z"]
+    names = tuple(parameter_names)
+
+    def update(x_start, x, p, dt):
+        pmap = {name: p[i] for i, name in enumerate(names)}
+        sw = switches_of(pmap)
+        pmap["damper.n"] = 2.0
+        stroke = (x[ix] - x_start[ix]) - (x[iy] - x_start[iy])
+        return z_update(pmap, x_start[iz], stroke / dt, dt, sw)
+
+    return ExactSubstep(iz, "damper.z", update)
+
 
 def _prescribed_step(p: Mapping[str, Any], x_of_t, xd_of_t, h: float, sw: Switches) -> ca.Function:
     """One fixed step of the damper states under a prescribed relative motion ``x(t)``.

@@ -129,7 +129,9 @@ class SeatModel:
     output_fn: ca.Function = field(repr=False)
     control: ca.Function = field(repr=False)
     points: ca.Function = field(repr=False)
-    z_index: int | None = None
+    exact_substeps: tuple = ()
+    """States advanced exactly over each step (:class:`seattune.model.substep.ExactSubstep`),
+    declared by the elements that have them (the MR damper's z); the integrator applies them."""
 
     @property
     def n_states(self) -> int:
@@ -614,7 +616,16 @@ class _Builder:
         points = ca.Function("points", [self.x, self.p_sym], [pts], ["x", "p"], ["points"])
         return SeatModel(options=self.o, states=self.states, parameters=self.params, outputs=channels,
                          rhs=rhs, output_fn=out_fn, control=control, points=points,
-                         z_index=self.idx["damper.z"] if self.semi else None)
+                         exact_substeps=self._exact_substeps())
+
+    def _exact_substeps(self) -> tuple:
+        """The exact sub-step updates the seat's elements declare (the MR damper's z)."""
+        if not self.semi:
+            return ()
+        eps = self.o.smoothing
+        switches_of = (lambda pm: Switches(pm[SMOOTHING_EPS.name])) if self.o.smoothing_input else \
+            (lambda pm: Switches(eps))
+        return (damper.z_substep(self.idx, [prm.name for prm in self.params], switches_of),)
 
     @staticmethod
     def _segment_of(point):

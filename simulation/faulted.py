@@ -28,7 +28,7 @@ from seattune.pulses.library import pulse_metrics
 from seattune.scoring.euroncap import assign_limit_set, load_protocol, percent_of_capping, score
 from seattune.simulation import _cache
 from seattune.simulation.batch import PulseEvaluation, simulator as plain_simulator
-from seattune.simulation.integrator import build_output_step
+from seattune.simulation.integrator import N_INPUTS, ROW, build_output_step
 from seattune.simulation.simulator import SimulationError, SimulationOptions, Simulator
 
 
@@ -105,13 +105,13 @@ class FaultSimulator(Simulator):
         n_periods = -(-n_steps // k)
         x, m = ca.MX.sym("x", nx), ca.MX.sym("m", F.N_MEMORY)
         p, f = ca.MX.sym("p", npar), ca.MX.sym("f", F.N_FAULT)
-        Uk, Nk = ca.MX.sym("U", 8, k), ca.MX.sym("N", len(F.SIGNALS))
-        xc, m1 = control(x, m, p, Uk[0, 0], Uk[2, 0], Uk[5, 0], Uk[7, 0], f, Nk)
+        Uk, Nk = ca.MX.sym("U", N_INPUTS, k), ca.MX.sym("N", len(F.SIGNALS))
+        xc, m1 = control(x, m, p, Uk[ROW.t, 0], Uk[ROW.a_f, 0], Uk[ROW.v_f, 0], Uk[ROW.control_period, 0], f, Nk)
         Xk, Yk = step.mapaccum("steps", k)(xc, ca.repmat(p, 1, k), Uk)
         period = ca.Function("fault_period", [x, m, p, f, Uk, Nk], [Xk[:, -1], m1, Xk, Yk])
         x0, m0 = ca.MX.sym("x0", nx), ca.MX.zeros(F.N_MEMORY)  # memory starts empty (filled by the first sample)
         pp, ff = ca.MX.sym("p", npar), ca.MX.sym("f", F.N_FAULT)
-        U, N = ca.MX.sym("U", 8, n_steps), ca.MX.sym("N", len(F.SIGNALS), n_periods)
+        U, N = ca.MX.sym("U", N_INPUTS, n_steps), ca.MX.sym("N", len(F.SIGNALS), n_periods)
         U_full = ca.horzcat(U, ca.repmat(U[:, -1], 1, n_periods * k - n_steps)) if n_periods * k > n_steps else U
         _, _, X, Y = period.mapaccum("periods", n_periods, 2)(
             x0, m0, ca.repmat(pp, 1, n_periods), ca.repmat(ff, 1, n_periods), U_full, N)

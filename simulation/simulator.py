@@ -24,7 +24,7 @@ from seattune.errors import SimulationError  # noqa: F401  (raised here; importa
 from seattune.model.parameters import ParameterSet
 from seattune.model.system import ModelOptions, SeatModel, build_model
 from seattune.simulation import _cache
-from seattune.simulation.integrator import build_output_step, build_trajectory
+from seattune.simulation.integrator import N_INPUTS, ROW, build_output_step, build_trajectory
 
 log = logging.getLogger(__name__)
 
@@ -136,18 +136,19 @@ def timeseries_from_outputs(model: SeatModel, Y: np.ndarray, pulse, step_s: floa
 
 
 def pulse_inputs(pulse, options: SimulationOptions) -> np.ndarray:
-    """The 8 x N input matrix of the step functions for ``pulse`` (see ``build_step``)."""
+    """The input matrix of the step functions for ``pulse``: one row per
+    :class:`~seattune.simulation.integrator.StepInputs` field, one column per step."""
     n, h = options.n_steps, options.step_s
     t = np.arange(n) * h
-    U = np.empty((8, n))
-    U[0] = t
-    U[1] = h
-    U[2] = pulse.acceleration(t)
-    U[3] = pulse.acceleration(t + h / 2)
-    U[4] = pulse.acceleration(t + h)
-    U[5] = floor_velocity(pulse, np.arange(n + 1) * h)[:-1]
-    U[6] = (np.arange(n) % options.steps_per_control == 0).astype(float)
-    U[7] = options.control_period_s
+    U = np.empty((N_INPUTS, n))
+    U[ROW.t] = t
+    U[ROW.h] = h
+    U[ROW.a_f] = pulse.acceleration(t)
+    U[ROW.a_f_mid] = pulse.acceleration(t + h / 2)
+    U[ROW.a_f_end] = pulse.acceleration(t + h)
+    U[ROW.v_f] = floor_velocity(pulse, np.arange(n + 1) * h)[:-1]
+    U[ROW.sample] = (np.arange(n) % options.steps_per_control == 0).astype(float)
+    U[ROW.control_period] = options.control_period_s
     return U
 
 

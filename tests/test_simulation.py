@@ -139,3 +139,26 @@ def test_control_period_composition_equals_the_per_step_sampled_step(sn16):
     y = np.asarray(sim.model.output_fn.map(len(k))(X[:, k], p, U[0, k][None, :], U[2, k][None, :], U[5, k][None, :]))
     for i, name in enumerate(sim.model.outputs):
         np.testing.assert_allclose(ts[name][k], y[i], rtol=1e-9, atol=1e-9, err_msg=name)
+
+
+def test_the_integrator_applies_the_exact_substeps_the_model_declares():
+    """The damper declares its exact z update (the integrator names no state); any declared
+    update is applied: one holding a state at its start value keeps it there, the rest unchanged."""
+    from dataclasses import replace
+
+    from seattune.model.substep import ExactSubstep
+    from seattune.simulation.integrator import ROW, StepInputs, build_step
+
+    semi, passive = simulator("semiactive").model, simulator("passive").model
+    assert [(h.name, h.index) for h in semi.exact_substeps] == [("damper.z", semi.states.index("damper.z"))]
+    assert passive.exact_substeps == ()
+    assert StepInputs._fields[ROW.a_f] == "a_f" and ROW.control_period == len(StepInputs._fields) - 1
+    i = passive.states.index("energy.work_floor")
+    held = replace(passive, exact_substeps=(ExactSubstep(i, "energy.work_floor", lambda x0, x, p, dt: x0[i]),))
+    x = np.linspace(-0.01, 0.02, passive.n_states)
+    p = np.asarray(passive.default_parameters().vector())
+    u = [0.01, 1e-4, -50.0, -52.0, -54.0, -0.3, 0.0, 1e-3]
+    plain = np.asarray(build_step(passive)(x, p, u)).ravel()
+    kept = np.asarray(build_step(held)(x, p, u)).ravel()
+    assert kept[i] == x[i] and plain[i] != x[i]
+    np.testing.assert_array_equal(np.delete(kept, i), np.delete(plain, i))
