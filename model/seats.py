@@ -17,8 +17,18 @@ class SeatKind:
 
     @property
     def controlled(self) -> bool:
-        """Whether the seat takes a controller (``ModelOptions.controller``)."""
+        """Whether the seat takes a controller (``ModelOptions.controller``; fault scenarios,
+        which act on its sensors, controller and damper)."""
         return self.default_controller is not None
+
+    @property
+    def has_mr_damper(self) -> bool:
+        """Whether the absorber is the MR damper (its parameters, its exact Bouc-Wen update)."""
+        return self.absorber == "mr_damper"
+
+    def controller_or_default(self, controller: str | None) -> str | None:
+        """``controller``, or the seat's default where it is None (None for an uncontrolled seat)."""
+        return self.default_controller if controller is None else controller
 
 
 SEATS: dict[str, SeatKind] = {

@@ -168,10 +168,13 @@ def declared_parameters(seat_kind: str, controller: str | None = None,
     semiactive seat's include its ``controller``'s (None: the default, ``paper``); the
     occupant's defaults are ``occupant_name``'s."""
     out = [*occupant.parameters(occupant.load_occupant(occupant_name)), *seat.PARAMETERS]
-    if seat_kind == "semiactive":
-        out += [*damper.PARAMETERS, *get_controller(controller or DEFAULT_CONTROLLER).parameters]
+    kind = SEATS.get(seat_kind, SEATS["passive"])
+    if kind.has_mr_damper:
+        out += [*damper.PARAMETERS]
     else:
         out += [*seat.KELVIN_PARAMETERS]
+    if kind.controlled:
+        out += [*get_controller(controller or kind.default_controller or DEFAULT_CONTROLLER).parameters]
     return tuple(out)
 
 
@@ -209,7 +212,8 @@ def model_variants() -> list[tuple[str, str | None]]:
     """Every (seat, controller) pair a model can be built for."""
     from seattune.model.controllers import CONTROLLERS
 
-    return [("passive", None), *(("semiactive", c) for c in CONTROLLERS)]
+    return [pair for name, kind in SEATS.items()
+            for pair in ([(name, c) for c in CONTROLLERS] if kind.controlled else [(name, None)])]
 
 
 def all_parameters(calibrated: Path | None = CALIBRATED_FILE) -> tuple[Parameter, ...]:

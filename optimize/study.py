@@ -108,6 +108,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from seattune.errors import InputError
+from seattune.model.seats import SEATS
 from seattune.optimize.space import DesignVariable, parse_design_variables
 
 log = logging.getLogger(__name__)
@@ -392,10 +393,11 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
     _unknown(study, {"name", "seat", "controller", "occupant", "seed", "storage", "start_from_paper"}, f"{w}: study")
     name = check_study_name(_get(study, "name", str, f"{w}: study", path.stem), f"{w}: study.name")
     seat = _get(study, "seat", str, f"{w}: study", required=True)
-    if seat not in ("passive", "semiactive"):
-        raise InputError(f"{w}: study.seat", f"{seat!r}: expected 'passive' or 'semiactive'")
-    controller = _get(study, "controller", str, f"{w}: study", "paper" if seat == "semiactive" else None)
-    if seat == "passive" and controller is not None:
+    if seat not in SEATS:
+        raise InputError(f"{w}: study.seat", f"{seat!r}: expected {' or '.join(map(repr, SEATS))}")
+    kind = SEATS[seat]
+    controller = _get(study, "controller", str, f"{w}: study", kind.default_controller)
+    if not kind.controlled and controller is not None:
         raise InputError(f"{w}: study.controller", f"{controller!r}: the passive seat has no controller")
     if controller is not None:
         from seattune.model.controllers import get_controller
@@ -407,7 +409,7 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
         raise InputError(f"{w}: study.seed", f"{seed}: expected an integer in [0, {MAX_SEED}] (each worker's "
                                              "sampler seed is this plus an offset, and must fit 32 bits)")
     storage = _get(study, "storage", str, f"{w}: study", "")
-    start_from_paper = _get(study, "start_from_paper", bool, f"{w}: study", seat == "semiactive")
+    start_from_paper = _get(study, "start_from_paper", bool, f"{w}: study", kind.controlled)
 
     method_t = _get(data, "method", dict, w, {"name": "tpe"})
     method = _get(method_t, "name", str, f"{w}: method", "tpe")
@@ -493,7 +495,7 @@ def _faults(data: Mapping, path: Path, w: str, seat: str, occupants: tuple[str, 
     t = _get(data, "faults", dict, w)
     where = f"{w}: faults"
     _unknown(t, {"file", "scenarios", "aggregate"}, where)
-    if seat != "semiactive":
+    if not SEATS[seat].controlled:
         raise InputError(f"{where}", f"study.seat = {seat!r}: fault scenarios act on the semiactive seat's sensors, "
                                      "controller and damper; expected seat = 'semiactive'")
     if occupants != ("m50",):

@@ -23,6 +23,7 @@ import numpy as np
 from seattune.criteria.whiplash import compute_criteria
 from seattune.model import faults as F
 from seattune.model.controllers import SENSED
+from seattune.model.seats import seat_kind
 from seattune.model.system import ModelOptions, SeatModel, _Builder
 from seattune.pulses.library import pulse_metrics
 from seattune.scoring.euroncap import assign_limit_set, load_protocol, percent_of_capping, score
@@ -174,8 +175,8 @@ def run_scenario(seat: str, params, pulse, scenario: F.Scenario, *, controller: 
                  options: SimulationOptions | None = None):
     """The SimulationResult of ``pulse`` under ``scenario`` (the passive seat: as it is)."""
     opts = scenario_options(scenario, options)
-    if seat == "passive":
-        return plain_simulator("passive", 0.0, opts, None).run(pulse, params)
+    if not seat_kind(seat).controlled:  # nothing for a fault to act on
+        return plain_simulator(seat, 0.0, opts, None).run(pulse, params)
     return fault_simulator(controller, opts).run_scenario(pulse, params, scenario)
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from seattune.model.seats import SEATS
+from seattune.model.seats import SEATS, seat_kind
 
 from seattune.errors import InputError
 
@@ -85,7 +85,7 @@ OCCUPANT = click.option(
 
 def check_controller(seat: str, controller: str | None) -> str | None:
     """``controller`` for the semiactive seat; a usage error where it is given for the passive seat."""
-    if controller is not None and seat == "passive":
+    if controller is not None and not seat_kind(seat).controlled:
         raise click.BadParameter(f"{controller!r}: the passive seat has no controller; expected --seat semiactive",
                                  param_hint="--controller")
     return controller
@@ -102,7 +102,7 @@ def read_params(params_file: Path | None, seat: str, controller: str | None = No
     values = read_parameter_values(params_file)
     mine = model_parameters(seat, controller=controller)
     declared = {p.name for p in mine}
-    here = "passive seat" if seat == "passive" else f"semiactive seat with the {controller or 'paper'} controller"
+    here = "passive seat" if not seat_kind(seat).controlled else f"semiactive seat with the {controller or 'paper'} controller"
     for other_seat, other_ctrl in model_variants():
         other = {p.name for p in model_parameters(other_seat, controller=other_ctrl)} - declared
         foreign = [k for k in values if k in other]

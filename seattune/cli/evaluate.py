@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, read_params
+from seattune.model.seats import SEATS
 
 
 def parse_variants(spec: str) -> list[tuple[str, str | None]]:
@@ -18,9 +19,10 @@ def parse_variants(spec: str) -> list[tuple[str, str | None]]:
     out = []
     for item in (x.strip() for x in spec.split(",") if x.strip()):
         seat, _, ctrl = item.partition(":")
-        pair = (seat, (ctrl or "paper") if seat == "semiactive" else (ctrl or None))
+        kind = SEATS.get(seat)
+        pair = (seat, kind.controller_or_default(ctrl or None) if kind else ctrl)
         if pair not in known:
-            choices = ["passive"] + [f"semiactive:{c}" for s, c in known if c]
+            choices = [s if c is None else f"{s}:{c}" for s, c in known]
             raise click.BadParameter(f"{item!r}: expected a comma-separated list of {choices}",
                                      param_hint="--variants")
         if pair not in out:
@@ -88,7 +90,8 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
         return evaluate_faults(seat, controller, resolve_pulses(pulse_spec), read_params(params_file, seat, controller),
                                fault_file, scenario_spec, out_file, compare, n_jobs, protocol)
     if compare:
-        pairs = parse_variants(variants) if variants else [("passive", None), ("semiactive", controller or "paper")]
+        pairs = parse_variants(variants) if variants else [(s, k.controller_or_default(controller) if k.controlled else None)
+                                                           for s, k in SEATS.items()]
     else:
         pairs = [(seat, check_controller(seat, controller))]
     load_protocol(protocol)  # a bad name or file fails before any simulation

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from seattune.cli._common import CONTROLLER, PARAMS, check_controller, read_params
+from seattune.model.seats import seat_kind
 
 
 @click.command()
@@ -36,7 +37,7 @@ def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_ch
     pulses = resolve_pulses(pulse_spec)
     rows = sensitivities(seat, values, pulses, controller=controller, protocol=protocol,
                          check_exact=not no_exact_check, n_jobs=n_jobs)
-    label = seat if seat == "passive" else f"{seat}:{controller or 'paper'}"
+    label = seat if not seat_kind(seat).controlled else f"{seat}:{controller or 'paper'}"
     summary = write_outputs(rows, out_dir, f"{label}, pulses {', '.join(p.name for p in pulses)}, "
                                            f"AD at eps = {SENSITIVITY_EPS}" + (f", {params_file}" if params_file else ""))
     click.echo(f"{len(rows)} sensitivities of {label} on {len(pulses)} pulse(s) -> {out_dir}/sensitivities.csv, ranked.png")

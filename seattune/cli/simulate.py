@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, SEAT, FiniteFloat, check_controller, read_params
+from seattune.model.seats import SEATS
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +98,7 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
         if compare:
             from seattune.cli.evaluate import _shared
 
-            other = "passive" if seat == "semiactive" else "semiactive"
+            other = next(s for s in SEATS if s != seat)
             other_sim = Simulator.for_seat(other, options=sim.options, occupant=occupant)
             runs[f"{other} seat"] = other_sim.run(pulse, _shared(params_file, other)).timeseries
             title = f"{name} vs {other} seat, {pulse.name}{who}"
