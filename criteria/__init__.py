@@ -3,6 +3,8 @@
     schema    the time-series CSV schema (channels, units, signs), TimeSeries, CSV read/write
     filters   SAE J211-1 CFC filters and the J211 frequency-response corridor
     whiplash  NIC, Nkm, neck loads, T1a, HrCt, vr, NDI and seat travel -> Criteria
+    definitions  each criterion defined once, over the array backend
+    backend   that backend: EXACT (numpy, the criteria) and Smooth(eps) (CasADi, gradients)
     isomme    ISO-MME (ISO/TS 13499) sled tests read into the schema, and written from it
 
 Definitions and every open choice: ``docs/criteria.md``.

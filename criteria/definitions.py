@@ -47,7 +47,7 @@ FILTER_CLASS: dict[str, int] = {
 class Inputs:
     """What a definition reads: ``signal(name)`` (the channel, filtered per :data:`FILTER_CLASS`;
     KeyError when absent), ``window(name)`` (the criterion's sample slice, from T0), ``i0`` (the
-    T0 sample), ``dt`` (s), ``hrct_ms`` (HrCt, from the contact window) and ``names`` (the
+    T0 sample), ``n`` (the samples), ``dt`` (s), ``hrct_ms`` (HrCt, from the contact window) and ``names`` (the
     channels present)."""
 
     signal: Callable[[str], object]

@@ -2,6 +2,7 @@
 
     euroncap  load_protocol / load_limits (scoring/limits/*.toml), score, percent_of_capping,
               assign_limit_set (which limit set scores a pulse)
+    rules     the scoring rules, defined once over the criteria's array backend (exact / smooth)
     plots     Figure 8-style box plots of criteria as % of their capping limits
 """
 
