@@ -129,7 +129,9 @@ class SeatModel:
     output_fn: ca.Function = field(repr=False)
     control: ca.Function = field(repr=False)
     points: ca.Function = field(repr=False)
-    z_index: int | None = None
+    exact_substeps: tuple = ()
+    """States advanced exactly over each step (:class:`seattune.model.substep.ExactSubstep`),
+    declared by the elements that have them (the MR damper's z); the integrator applies them."""
 
     @property
     def n_states(self) -> int:
@@ -166,10 +168,13 @@ def declared_parameters(seat_kind: str, controller: str | None = None,
     semiactive seat's include its ``controller``'s (None: the default, ``paper``); the
     occupant's defaults are ``occupant_name``'s."""
     out = [*occupant.parameters(occupant.load_occupant(occupant_name)), *seat.PARAMETERS]
-    if seat_kind == "semiactive":
-        out += [*damper.PARAMETERS, *get_controller(controller or DEFAULT_CONTROLLER).parameters]
+    kind = SEATS.get(seat_kind, SEATS["passive"])
+    if kind.has_mr_damper:
+        out += [*damper.PARAMETERS]
     else:
         out += [*seat.KELVIN_PARAMETERS]
+    if kind.controlled:
+        out += [*get_controller(controller or kind.default_controller or DEFAULT_CONTROLLER).parameters]
     return tuple(out)
 
 
@@ -207,7 +212,8 @@ def model_variants() -> list[tuple[str, str | None]]:
     """Every (seat, controller) pair a model can be built for."""
     from seattune.model.controllers import CONTROLLERS
 
-    return [("passive", None), *(("semiactive", c) for c in CONTROLLERS)]
+    return [pair for name, kind in SEATS.items()
+            for pair in ([(name, c) for c in CONTROLLERS] if kind.controlled else [(name, None)])]
 
 
 def all_parameters(calibrated: Path | None = CALIBRATED_FILE) -> tuple[Parameter, ...]:
@@ -614,7 +620,16 @@ class _Builder:
         points = ca.Function("points", [self.x, self.p_sym], [pts], ["x", "p"], ["points"])
         return SeatModel(options=self.o, states=self.states, parameters=self.params, outputs=channels,
                          rhs=rhs, output_fn=out_fn, control=control, points=points,
-                         z_index=self.idx["damper.z"] if self.semi else None)
+                         exact_substeps=self._exact_substeps())
+
+    def _exact_substeps(self) -> tuple:
+        """The exact sub-step updates the seat's elements declare (the MR damper's z)."""
+        if not self.semi:
+            return ()
+        eps = self.o.smoothing
+        switches_of = (lambda pm: Switches(pm[SMOOTHING_EPS.name])) if self.o.smoothing_input else \
+            (lambda pm: Switches(eps))
+        return (damper.z_substep(self.idx, [prm.name for prm in self.params], switches_of),)
 
     @staticmethod
     def _segment_of(point):
