@@ -21,9 +21,9 @@ from seattune.cli import cli
 from seattune.optimize._runner import open_storage
 
 
-def _study(folder: Path, name: str, n: int) -> Path:
+def _study(folder: Path, name: str, n: int, pulses: str = "SN16") -> Path:
     f = folder / f"{name}.toml"
-    f.write_text(small_study_text(name, n))
+    f.write_text(small_study_text(name, n, pulses=pulses))
     return f
 
 
@@ -46,6 +46,16 @@ def _wait_for_complete(journal: Path, name: str, n: int, proc, deadline_s: float
             return
         time.sleep(0.5)
     pytest.fail(f"{n} trials did not complete in {deadline_s} s")
+
+
+def _wait_for_running(journal: Path, name: str, proc, deadline_s: float = 60) -> None:
+    deadline = time.time() + deadline_s
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        if any(t.state.name == "RUNNING" for t in _trials(journal, name)):
+            return
+        time.sleep(0.05)
+    pytest.fail(f"no trial running within {deadline_s} s")
 
 
 def _children(pid: int) -> list[int]:
@@ -76,10 +86,13 @@ def _gone(pids, deadline_s: float = 60) -> bool:
                                                    (signal.SIGTERM, False, 1)])
 def test_a_stop_signal_stops_every_worker_and_fails_their_trials_with_the_reason(tmp_path, sig, to_group, n_jobs):
     name = f"sig{n_jobs}"
-    f = _study(tmp_path, name, 100000)
+    # trials of 8 pulses (about a second), and the signal sent while one runs: between two trials
+    # of one pulse there is no trial to fail, and on a loaded machine the signal can land there
+    f = _study(tmp_path, name, 100000, pulses="SN9,TR16,SN13,EPBM16,BMLH16,BMHL16,WPM16,HPLL16")
     journal = tmp_path / name / "journal.log"
     proc = _tune(f, tmp_path, "--n-jobs", str(n_jobs))
     _wait_for_complete(journal, name, 3, proc)
+    _wait_for_running(journal, name, proc)
     workers = _children(proc.pid) if n_jobs > 1 else []
     assert len(workers) >= n_jobs if n_jobs > 1 else True
     os.killpg(proc.pid, sig) if to_group else proc.send_signal(sig)  # a group: what Ctrl-C does
