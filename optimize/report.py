@@ -49,6 +49,25 @@ def constraint_text(definition: StudyDefinition, values: Sequence[float], record
     return "; ".join(parts)
 
 
+SHORT = {"seatpan_stroke_cm": "stroke", "seatback_rotation_deg": "seatback rotation"}
+
+
+def infeasible_label(definition: StudyDefinition, values: Sequence[float]) -> str | None:
+    """A short label of what a design violates, for a figure, e.g. ``infeasible: stroke 12.06 cm >
+    12``; None when it is feasible. ``values``: its constraint values (measured - limit)."""
+    c = definition.constraints
+    parts = []
+    for name, value, limit in zip(constraint_names(c), values, constraint_limits(c)):
+        if value <= 0:
+            continue
+        if name == "capped_pulses":
+            n = int(round(value + 0.5))
+            parts.append(f"{n} capped pulse{'s' if n != 1 else ''}")
+        else:
+            parts.append(f"{SHORT[name]} {value + limit:.4g} {UNITS[name]} > {limit:g}")
+    return "infeasible: " + ", ".join(parts) if parts else None
+
+
 def feasibility_text(definition: StudyDefinition | None, trial) -> str:
     """``feasible`` or ``INFEASIBLE``, with the constraints' values (when the definition is known)."""
     values = constraint_values(definition, trial)

@@ -1,4 +1,5 @@
-"""``seattune pareto``: feasible non-dominated fronts of studies, overlaid, with hypervolumes."""
+"""``seattune pareto``: feasible non-dominated fronts of studies, compared front against front,
+with hypervolumes against a fixed reference point and their history per generation."""
 
 from __future__ import annotations
 
@@ -8,30 +9,47 @@ import click
 
 from seattune.cli.tune import RESULTS, STORAGE
 
+OPTUNA_NSGA_POPULATION = 50  # Optuna's NSGAIISampler/NSGAIIISampler default population_size
+
 
 @click.command("pareto")
 @click.argument("studies", nargs=-1, required=True)
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Folder for <study>_front.csv, fronts.png and summary.json.")
+              help="Folder for <study>_front.csv, fronts.png, front_comparison.{csv,png}, "
+                   "hypervolume_history.{csv,png} and summary.json.")
 @click.option("--reference", default=None,
               help="Hypervolume reference point 'A,B' in the objectives' natural units (default: the "
-                   "worst feasible value of each objective over all studies, plus 10 %% of its range).")
+                   "fixed point of optimize/pareto.py REFERENCE_POINTS, e.g. 100 %% of capping, 50 cm; "
+                   "never taken from the data, so runs compare).")
+@click.option("--interpolation", type=click.Choice(["staircase", "linear"]), default="staircase",
+              show_default=True,
+              help="How a front is read between its points when comparing fronts: the attainment "
+                   "staircase (what evaluated trials reach) or linear between neighbouring points.")
+@click.option("--generation-size", type=click.IntRange(min=1), default=None,
+              help="Trials per generation for the hypervolume history (default: the study's "
+                   f"population_size, else {OPTUNA_NSGA_POPULATION}, Optuna's NSGA default).")
 @click.option("--no-paper-designs", is_flag=True,
               help="Do not evaluate the paper's two designs (default passive and semiactive seats).")
 @STORAGE
 @RESULTS
-def pareto(studies, out_dir, reference, no_paper_designs, storage, results_dir):
+def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper_designs, storage, results_dir):
     """Compare the fronts of studies that share two objectives (e.g. passive vs semiactive)."""
     import numpy as np
 
     from seattune import _io
     from seattune.errors import InputError
     from seattune.optimize._store import feasible_complete, open_study
-    from seattune.optimize.pareto import hypervolume_2d, non_dominated, to_minimisation
+    from seattune.optimize.pareto import (
+        converged,
+        hypervolume_2d,
+        hypervolume_history,
+        non_dominated,
+        to_minimisation,
+    )
 
     loaded = [open_study(s, storage=storage, results_dir=results_dir) for s in studies]
     names = None
-    fronts = {}
+    fronts, histories_in = {}, {}
     directions = None
     for ostudy, definition in loaded:
         obj = ostudy.user_attrs.get("objectives")
@@ -49,77 +67,243 @@ def pareto(studies, out_dir, reference, no_paper_designs, storage, results_dir):
         keys = sorted(front[0][0].params) if front else []
         _io.write_csv(out_dir / f"{ostudy.study_name}_front.csv", ["trial", *names, *keys],
                       [[t.number, *v, *[t.params[k] for k in keys]] for t, v in front])
-    all_vals = np.array([v for _, fr in fronts.values() for _, v in fr])
-    paper_points, paper_feasibility = {}, {}
+        complete = [t for t in ostudy.get_trials(deepcopy=False) if t.values is not None]
+        size = generation_size or int((definition.method_options if definition else {}).get(
+            "population_size", OPTUNA_NSGA_POPULATION))
+        histories_in[ostudy.study_name] = (complete, size)
+
+    ref, reasons = _reference(reference, names, InputError)
+    ref_min = to_minimisation(np.array(ref)[None, :], directions)[0]
+
+    summary = {"objectives": names, "directions": directions, "reference_point": ref,
+               "reference_point_reason": reasons, "studies": {}}
+    history_rows, histories = [], {}
+    for name, (definition, front) in fronts.items():
+        pts = to_minimisation(np.array([v for _, v in front]), directions) if front else np.zeros((0, 2))
+        complete, size = histories_in[name]
+        hist = hypervolume_history([t.number for t in complete],
+                                   to_minimisation(np.array([t.values for t in complete]).reshape(-1, 2), directions),
+                                   [bool(t.user_attrs.get("feasible")) for t in complete], ref_min, size)
+        histories[name] = hist
+        ok, change, since = converged([h["hypervolume"] for h in hist])
+        history_rows += [[name, h["generation"], h["trials"], h["feasible"], h["front_size"], h["hypervolume"]]
+                         for h in hist]
+        summary["studies"][name] = {
+            "seat": definition.seat if definition else None, "trials": len(complete), "front_size": len(front),
+            "hypervolume": hypervolume_2d(pts, ref_min) if len(pts) else 0.0,
+            "generation_size": size, "generations": len(hist),
+            "converged": ok, "hypervolume_change_last_3_generations": change, "converged_since_generation": since}
+
+    paper_points, paper_feasibility, paper_status = {}, {}, {}
     if not no_paper_designs:
         from seattune.optimize.problem import TuningProblem
+        from seattune.optimize.report import constraint_text, infeasible_label
 
         for seat in ("passive", "semiactive"):
             definition = next((d for d, _ in fronts.values() if d is not None and d.seat == seat), None)
             if definition is not None:
                 problem = TuningProblem(definition)
                 ev = problem.evaluate({})  # the model defaults: the paper's designs
-                paper_points[f"paper {seat} seat"] = ev.values
-                paper_feasibility[f"paper {seat} seat"] = {"feasible": ev.feasible,
-                                                           "violations": problem.trial_attrs(ev)["violations"]}
-    if reference:
-        try:
-            ref = np.array([float(x) for x in reference.split(",")])
-            assert ref.size == 2 and np.all(np.isfinite(ref))
-        except (ValueError, AssertionError):
-            raise InputError("--reference", f"{reference!r}: expected two finite numbers 'A,B'") from None
-    else:
-        if not len(all_vals):
-            raise InputError(",".join(studies), "no feasible trials: nothing to compare")
-        mins = to_minimisation(np.vstack([all_vals, *[np.array([v]) for v in paper_points.values()]]), directions)
-        hi, lo = mins.max(axis=0), mins.min(axis=0)
-        ref = to_minimisation((hi + 0.1 * (hi - lo + 1e-12))[None, :], directions)[0]
-    ref_min = to_minimisation(ref[None, :], directions)[0]
-    summary = {"objectives": names, "directions": directions, "reference_point": ref.tolist(), "studies": {}}
-    for name, (definition, front) in fronts.items():
-        pts = to_minimisation(np.array([v for _, v in front]), directions) if front else np.zeros((0, 2))
-        summary["studies"][name] = {"seat": definition.seat if definition else None, "front_size": len(front),
-                                    "hypervolume": hypervolume_2d(pts, ref_min) if len(pts) else 0.0}
+                label = f"paper {seat} seat"
+                paper_points[label] = ev.values
+                paper_status[label] = infeasible_label(definition, ev.constraints)
+                paper_feasibility[label] = {"feasible": ev.feasible,
+                                            "violations": problem.trial_attrs(ev)["violations"],
+                                            "constraints": constraint_text(definition, ev.constraints,
+                                                                           ev.pulse_records()),
+                                            "label": paper_status[label]}
     summary["paper_designs"] = {k: list(v) for k, v in paper_points.items()}
     summary["paper_designs_feasibility"] = paper_feasibility
-    summary["comparison"] = _compare(fronts, paper_points, directions)
+
+    pair = _baseline_and_candidate(fronts)
+    comparison = None
+    if pair is not None:
+        base, cand = pair
+        comparison = front_comparison(fronts, base, cand, names, directions, interpolation)
+        summary["comparison"] = comparison
+        _io.write_csv(out_dir / "front_comparison.csv", COMPARISON_HEADER, comparison_rows(comparison))
+        _io.save_figure(plot_comparison(comparison, fronts, names, directions), out_dir / "front_comparison.png",
+                        dpi=120)
+    else:
+        summary["comparison"] = None
     _io.write_json(out_dir / "summary.json", summary)
-    _io.save_figure(plot_fronts(fronts, paper_points, names, directions), out_dir / "fronts.png", dpi=120)
+    _io.write_csv(out_dir / "hypervolume_history.csv",
+                  ["study", "generation", "trials", "feasible", "front_size", "hypervolume"], history_rows)
+    _io.save_figure(plot_fronts(fronts, paper_points, names, directions, paper_status, comparison),
+                    out_dir / "fronts.png", dpi=120)
+    _io.save_figure(plot_history(histories, ref, names), out_dir / "hypervolume_history.png", dpi=120)
+
+    click.echo("hypervolume reference point (fixed): "
+               + ", ".join(f"{n} = {r:g}" for n, r in zip(names, ref)))
     for name, s in summary["studies"].items():
-        click.echo(f"{name}: {s['front_size']} non-dominated feasible trials, hypervolume {s['hypervolume']:.4g}")
+        click.echo(f"{name}: {s['front_size']} non-dominated feasible trials of {s['trials']}, "
+                   f"hypervolume {s['hypervolume']:.5g}; {convergence_text(s)}")
     for label, f in paper_feasibility.items():
-        click.echo(f"{label}: " + ("feasible" if f["feasible"] else "INFEASIBLE (" + ", ".join(
+        click.echo(f"{label} (reference point only): " + ("feasible" if f["feasible"] else "INFEASIBLE (" + ", ".join(
             f"{k} over by {v:.3g}" for k, v in f["violations"].items()) + "); not on the feasible fronts"))
-    for line in summary["comparison"]:
+    for line in comparison_lines(comparison) if comparison else ["no two fronts to compare"]:
         click.echo(line)
     click.echo(f"written to {out_dir}")
 
 
-def _interp_front(front, x):
-    """Best second objective the front reaches at first-objective value <= x (None if none)."""
-    ok = [v[1] for _, v in front if v[0] <= x]
-    return min(ok) if ok else None
+def _reference(reference, names, InputError):
+    import numpy as np
+
+    from seattune.optimize.pareto import default_reference
+
+    if reference:
+        try:
+            ref = [float(x) for x in reference.split(",")]
+            assert len(ref) == 2 and np.all(np.isfinite(ref))
+        except (ValueError, AssertionError):
+            raise InputError("--reference", f"{reference!r}: expected two finite numbers 'A,B'") from None
+        return ref, ["given with --reference"] * 2
+    try:
+        return default_reference(names)
+    except KeyError as e:
+        raise InputError("--reference", f"no fixed default reference for {e.args[0]}: give one, 'A,B'") from None
 
 
-def _compare(fronts, paper_points, directions) -> list[str]:
-    if directions != ["minimize", "minimize"]:
-        return []
-    by_seat = {d.seat: fr for d, fr in fronts.values() if d is not None and fr}
-    out = []
-    if "passive" in by_seat and "semiactive" in by_seat and "paper passive seat" in paper_points:
-        neck, space = paper_points["paper passive seat"]
-        semi = by_seat["semiactive"]
-        at_equal_neck = _interp_front(semi, neck)
-        if at_equal_neck is not None:
-            out.append(f"at the passive design's neck measure ({neck:.3g}) the semiactive front needs "
-                       f"{at_equal_neck:.3g} (passive {space:.3g}): saves {space - at_equal_neck:.3g}")
-        flipped = [(t, v[::-1]) for t, v in semi]
-        at_equal_space = _interp_front(flipped, space)
-        if at_equal_space is not None:
-            out.append(f"at the passive design's packaging ({space:.3g}) the semiactive front reaches "
-                       f"{at_equal_space:.3g} (passive {neck:.3g}): improves by {neck - at_equal_space:.3g}")
+def convergence_text(s: dict) -> str:
+    from seattune.optimize.pareto import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW
+
+    rule = (f"hypervolume change < {100 * CONVERGENCE_TOLERANCE:g} % over the last "
+            f"{CONVERGENCE_WINDOW} generations of {s['generation_size']} trials")
+    change = s["hypervolume_change_last_3_generations"]
+    if change is None:
+        return f"convergence unknown: {s['generations']} generations, too few for the rule ({rule})"
+    if s["converged"]:
+        return (f"converged ({rule}: {100 * change:.2f} %; holds from generation "
+                f"{s['converged_since_generation']} of {s['generations']})")
+    return f"NOT converged ({rule}: {100 * change:.2f} % after {s['generations']} generations)"
+
+
+def _baseline_and_candidate(fronts):
+    """The passive study's front is the baseline, the semiactive one the candidate; with two
+    studies of other seats, the first named against the second."""
+    by_seat = {d.seat: name for name, (d, fr) in fronts.items() if d is not None}
+    if "passive" in by_seat and "semiactive" in by_seat:
+        return by_seat["passive"], by_seat["semiactive"]
+    if len(fronts) == 2:
+        return tuple(fronts)
+    return None
+
+
+# --- front against front -----------------------------------------------------------------------
+
+_SHORT = {  # objective -> (what it is, unit), for the comparison's words
+    "weighted_capping_percent": ("neck measure", "% of capping"),
+    "packaging_seatback_top_cm": ("packaging", "cm"),
+    "packaging_seatpan_cm": ("seat-pan stroke", "cm"),
+    "weighted_score_points": ("score", "points"),
+}
+
+
+def _short(name):
+    return _SHORT.get(name, (name, ""))
+
+
+def front_comparison(fronts, base, cand, names, directions, interpolation) -> dict:
+    """Both comparisons of the candidate's front with the baseline's, in the objectives' natural
+    units (improvements positive): at equal first objective (e.g. the space saved at equal
+    protection) and at equal second objective (the protection gained at equal space)."""
+    import numpy as np
+
+    from seattune.optimize.pareto import compare_fronts, to_minimisation
+
+    def pts(name):
+        fr = fronts[name][1]
+        return to_minimisation(np.array([v for _, v in fr]).reshape(-1, 2), directions)
+
+    sign = [1.0 if d == "minimize" else -1.0 for d in directions]
+    out = {"baseline": base, "candidate": cand, "interpolation": interpolation,
+           "baseline_seat": getattr(fronts[base][0], "seat", None),
+           "candidate_seat": getattr(fronts[cand][0], "seat", None)}
+    for key, along in (("at_equal_first", 0), ("at_equal_second", 1)):
+        r = compare_fronts(pts(base), pts(cand), along=along, interpolation=interpolation)
+        s_lvl, s_val = sign[along], sign[1 - along]
+        for row in [*r["levels"], r["largest"], r["median"]]:
+            if row is None:
+                continue
+            row["level"] *= s_lvl
+            row["baseline"] *= s_val
+            row["candidate"] *= s_val
+        for k in ("overlap", "baseline_range", "candidate_range"):
+            if r[k] is not None:
+                r[k] = sorted(x * s_lvl for x in r[k])
+        r["level_objective"], r["objective"] = names[along], names[1 - along]
+        out[key] = r
     return out
 
+
+COMPARISON_HEADER = ["comparison", "point", "level_objective", "level", "objective", "baseline", "candidate",
+                     "improvement", "improvement_percent_of_baseline", "interpolation"]
+
+
+def _kind(r) -> str:
+    what, _ = _short(r["objective"])
+    at, _ = _short(r["level_objective"])
+    return f"{what} better at equal {at}".replace(" ", "_")
+
+
+def comparison_rows(c: dict) -> list[list]:
+    rows = []
+    for key in ("at_equal_first", "at_equal_second"):
+        r = c[key]
+        named = [(f"level {i + 1}", row) for i, row in enumerate(r["levels"])]
+        named += [("largest", r["largest"]), ("median", r["median"])]
+        for label, row in named:
+            if row is not None:
+                rows.append([_kind(r), label, r["level_objective"], row["level"], r["objective"], row["baseline"],
+                             row["candidate"], row["improvement"], row["improvement_percent"], c["interpolation"]])
+        if r["overlap"] is None:
+            rows.append([_kind(r), "no overlap", r["level_objective"], None, r["objective"], None, None, None, None,
+                         c["interpolation"]])
+    return rows
+
+
+def coverage_text(r: dict, base: str, cand: str) -> str:
+    """Where the two fronts span the level objective together, and where only one does."""
+    at, unit = _short(r["level_objective"])
+    b, c = r["baseline_range"], r["candidate_range"]
+    if b is None or c is None:
+        return f"no comparison at equal {at}: {'the ' + base if b is None else 'the ' + cand} front is empty"
+    span = f"{base} front spans {at} {b[0]:.4g}-{b[1]:.4g} {unit}, {cand} front {c[0]:.4g}-{c[1]:.4g} {unit}"
+    if r["overlap"] is None:
+        return f"the fronts do not overlap in {at} ({span}): no comparison at equal {at}"
+    lo, hi = r["overlap"]
+    only = []
+    for name, (x0, x1) in ((base, b), (cand, c)):
+        if x0 < lo:
+            only.append(f"only the {name} front below {lo:.4g} (down to {x0:.4g})")
+        if x1 > hi:
+            only.append(f"only the {name} front above {hi:.4g} (up to {x1:.4g})")
+    return (f"compared where both fronts exist, {at} {lo:.4g}-{hi:.4g} {unit} ({span}"
+            + ("; " + ", ".join(only) if only else "") + ")")
+
+
+def comparison_lines(c: dict) -> list[str]:
+    base, cand = c["baseline"], c["candidate"]
+    lines = [f"front against front: the {cand} front against the {base} front ({c['interpolation']} "
+             "interpolation; positive = the " + cand + " front is better)"]
+    for key in ("at_equal_first", "at_equal_second"):
+        r = c[key]
+        what, unit = _short(r["objective"])
+        at, at_unit = _short(r["level_objective"])
+        lines.append(f"{what} at equal {at}: " + coverage_text(r, base, cand))
+        for label, row in [*[(f"  at {at} {row['level']:.4g} {at_unit}", row) for row in r["levels"]],
+                           ("  largest", r["largest"]), ("  median", r["median"])]:
+            if row is None:
+                continue
+            where = "" if label.startswith("  at") else f" (at {at} {row['level']:.4g} {at_unit})"
+            d, p = row["improvement"], row["improvement_percent"]
+            lines.append(f"{label}{where}: {base} {row['baseline']:.4g}, {cand} {row['candidate']:.4g} {unit}: "
+                         f"{cand} {'better' if d >= 0 else 'WORSE'} by {abs(d):.3g} {unit} ({abs(p):.3g} % of "
+                         f"{base}'s)")
+    return lines
+
+
+# --- figures -----------------------------------------------------------------------------------
 
 _OBJECTIVE_AXES = {
     "weighted_score_points": "weighted Euro NCAP score (points per test, 0-3)",
@@ -139,25 +323,127 @@ def objective_axis_label(name: str, direction: str) -> str:
     return f"{_OBJECTIVE_AXES.get(name, name + ' (unit as stored)')}\n{direction}d: {better}"
 
 
-def plot_fronts(fronts, paper_points, names, directions):
-    """Feasible non-dominated fronts of the studies (steps) and the paper's designs (stars).
+def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comparison=None):
+    """Feasible non-dominated fronts of the studies (attainment staircases) and the paper's designs
+    (stars: filled where feasible, hollow and labelled with what they violate where not), with
+    the front comparison drawn at its levels (arrows from the baseline front to the candidate's).
 
     Returns the Figure; the axes name each objective with its unit and direction.
     """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7, 5), constrained_layout=True)
+    paper_status = paper_status or {}
+    fig = Figure(figsize=(8, 6), constrained_layout=True)
     ax = fig.add_subplot()
+    colours = {}
     for name, (definition, front) in fronts.items():
         if front:
             v = [val for _, val in front]
-            ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
-                    label=f"{name} ({definition.seat if definition else '?'} seat): {len(front)} trials")
+            seat = definition.seat if definition else "?"
+            (line,) = ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
+                              label=f"{seat} seat, best designs found ({name}: {len(front)} feasible trials)")
+            colours[name] = line.get_color()
     for label, (a, b) in paper_points.items():
-        ax.plot([a], [b], "*", ms=12, linestyle="none", label=label)
+        bad = paper_status.get(label)
+        ax.plot([a], [b], "*", ms=14, linestyle="none", markerfacecolor="none" if bad else None,
+                markeredgewidth=1.5, label=f"{label} (reference only){': ' + bad if bad else ': feasible'}")
+    if comparison is not None:
+        _draw_comparison(ax, comparison)
     ax.set_xlabel(objective_axis_label(names[0], directions[0]), fontsize=9)
     ax.set_ylabel(objective_axis_label(names[1], directions[1]), fontsize=9)
-    ax.set_title("Feasible non-dominated trials of " + ", ".join(fronts), fontsize=10)
+    ax.set_title("Feasible non-dominated trials of " + ", ".join(fronts)
+                 + (f"\narrows from the {comparison['baseline']} front to the {comparison['candidate']} front; "
+                    "grey: at equal x (y saved),\nred: at equal y (x saved); negative: the "
+                    f"{comparison['candidate']} front is worse" if comparison is not None else ""), fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def _draw_comparison(ax, c):
+    """Arrows from the baseline front to the candidate front: vertical at equal first objective
+    (labelled with what is saved in the second), horizontal at equal second objective."""
+    _, unit1 = _short(c["at_equal_first"]["objective"])
+    _, unit0 = _short(c["at_equal_second"]["objective"])
+    for row in c["at_equal_first"]["levels"]:
+        x, y0, y1 = row["level"], row["baseline"], row["candidate"]
+        ax.annotate("", xy=(x, y1), xytext=(x, y0), arrowprops={"arrowstyle": "->", "color": "0.3", "lw": 1})
+        ax.annotate(f"{row['improvement']:+.2g} {unit1}\n({row['improvement_percent']:+.2g} %)",
+                    xy=(x, (y0 + y1) / 2), fontsize=7, color="0.3", ha="left", va="center",
+                    xytext=(3, 0), textcoords="offset points")
+    for row in c["at_equal_second"]["levels"]:
+        y, x0, x1 = row["level"], row["baseline"], row["candidate"]
+        ax.annotate("", xy=(x1, y), xytext=(x0, y), arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 1})
+        ax.annotate(f"{row['improvement']:+.2g} {unit0} ({row['improvement_percent']:+.2g} %)",
+                    xy=(max(x0, x1), y), fontsize=6, color="tab:red", ha="left", va="center",
+                    xytext=(4, 0), textcoords="offset points")
+
+
+def plot_comparison(c, fronts, names, directions):
+    """The two comparisons along their overlaps: what the candidate front saves against the
+    baseline at equal first objective (left) and at equal second objective (right), in the
+    objective's unit (top) and in percent of the baseline front's value (bottom)."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from seattune.optimize.pareto import improvement_curve, to_minimisation
+
+    fig = Figure(figsize=(11, 6.5), constrained_layout=True)
+    axes = fig.subplots(2, 2, sharex="col")
+    base, cand = c["baseline"], c["candidate"]
+    for i, key in enumerate(("at_equal_first", "at_equal_second")):
+        top, bottom = axes[0, i], axes[1, i]
+        r = c[key]
+        what, unit = _short(r["objective"])
+        at, at_unit = _short(r["level_objective"])
+        along = 0 if key == "at_equal_first" else 1
+        top.set_title(f"{what} saved at equal {at}\n(> 0: the {cand} front is better; {c['interpolation']} fronts)",
+                      fontsize=9)
+        top.set_ylabel(f"{base} - {cand} ({unit})", fontsize=8)
+        bottom.set_ylabel(f"in % of the {base} front's {what}", fontsize=8)
+        bottom.set_xlabel(objective_axis_label(names[along], directions[along]), fontsize=8)
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+            ax.axhline(0, color="k", lw=0.6)
+        if r["overlap"] is None:
+            top.text(0.5, 0.5, f"the fronts do not overlap in {at}", transform=top.transAxes, ha="center")
+            continue
+        pts = [to_minimisation(np.array([v for _, v in fronts[n][1]]).reshape(-1, 2), directions) for n in (base, cand)]
+        xs, d, pct = improvement_curve(*pts, along=along, interpolation=c["interpolation"])
+        xs = xs * (1.0 if directions[along] == "minimize" else -1.0)
+        top.plot(xs, d, color="tab:blue", label=f"{what} saved ({unit})")
+        bottom.plot(xs, pct, color="tab:orange", label=f"{what} saved (% of {base})")
+        for row in r["levels"]:
+            top.plot([row["level"]], [row["improvement"]], "o", color="tab:blue", ms=4)
+            bottom.plot([row["level"]], [row["improvement_percent"]], "o", color="tab:orange", ms=4)
+        lg = r["largest"]
+        top.plot([lg["level"]], [lg["improvement"]], "v", color="tab:green", ms=7, linestyle="none",
+                 label=f"largest: {lg['improvement']:.3g} {unit} ({lg['improvement_percent']:.3g} %) at {at} "
+                       f"{lg['level']:.4g} {at_unit}")
+        top.axhline(r["median"]["improvement_median"], color="tab:green", ls=":", lw=1,
+                    label=f"median over the overlap: {r['median']['improvement_median']:.3g} {unit}")
+        top.legend(fontsize=7)
+        bottom.legend(fontsize=7)
+    fig.suptitle(f"the {cand} front against the {base} front, where both exist (dots: the reported levels)",
+                 fontsize=10)
+    return fig
+
+
+def plot_history(histories, reference, names):
+    """Hypervolume of each study's feasible non-dominated set after each generation (fixed
+    reference point), so its convergence shows."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 4.5), constrained_layout=True)
+    ax = fig.add_subplot()
+    for name, hist in histories.items():
+        ax.plot([h["trials"] for h in hist], [h["hypervolume"] for h in hist], marker=".", label=name)
+    ax.set_xlabel("trials evaluated (one point per generation)", fontsize=9)
+    units = " x ".join(_short(n)[1] or n for n in names)
+    ax.set_ylabel(f"hypervolume of the feasible front ({units})\n(area dominated up to the reference; "
+                  "higher is better)", fontsize=9)
+    ax.set_title("reference point (fixed): " + ", ".join(f"{_short(n)[0]} {r:g} {_short(n)[1]}"
+                                                         for n, r in zip(names, reference)), fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return fig
