@@ -296,10 +296,23 @@ log = true
     import json
 
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary["studies"]) == {"pp", "ps"} and len(summary["reference_point"]) == 2
+    assert set(summary["studies"]) == {"pp", "ps"}
+    assert summary["reference_point"] == [100.0, 50.0]  # fixed, not from the data
     assert all(s["hypervolume"] > 0 and s["front_size"] >= 1 for s in summary["studies"].values())
     assert set(summary["paper_designs"]) == {"paper passive seat", "paper semiactive seat"}
-    assert (out / "fronts.png").stat().st_size > 0 and (out / "pp_front.csv").exists()
+    assert summary["comparison"]["baseline"] == "pp" and summary["comparison"]["candidate"] == "ps"
+    for name in ("fronts.png", "front_comparison.png", "hypervolume_history.png", "pp_front.csv",
+                 "front_comparison.csv", "hypervolume_history.csv"):
+        assert (out / name).stat().st_size > 0, name
+    assert "front against front" in r.output and "convergence unknown" in r.output  # 3 trials: 1 generation
+    history = (out / "hypervolume_history.csv").read_text().splitlines()
+    assert history[0] == "study,generation,trials,feasible,front_size,hypervolume" and len(history) == 3
+    r = CliRunner().invoke(cli, ["pareto", *files, "--out", str(out), "--results", str(tmp_path),
+                                 "--reference", "1e4,1e4", "--no-paper-designs"])
+    assert r.exit_code == 0, r.output
+    again = json.loads((out / "summary.json").read_text())
+    assert again["reference_point"] == [1e4, 1e4] and not again["paper_designs"]
+    assert all(again["studies"][n]["hypervolume"] > summary["studies"][n]["hypervolume"] for n in ("pp", "ps"))
 
 
 def test_pareto_figure_names_objectives_with_units_and_direction():
