@@ -55,7 +55,7 @@ def to_minimisation(values: np.ndarray, directions: Sequence[str]) -> np.ndarray
 #
 # The hypervolume is only comparable between runs if the reference point is the same: these are
 # fixed per objective (natural units), not taken from the data. Each is worse than any feasible
-# design can be, so every feasible trial counts:
+# design can be, so every feasible trial counts (a point beyond the reference would add nothing):
 REFERENCE_POINTS: dict[str, tuple[float, str]] = {
     "weighted_capping_percent": (
         100.0, "100 % of capping = the capping limit: a feasible design (no capping limit exceeded) "
@@ -63,7 +63,8 @@ REFERENCE_POINTS: dict[str, tuple[float, str]] = {
     "packaging_seatback_top_cm": (
         50.0, "50 cm: the seatback top edge of a feasible seat at its limits (seat-pan stroke 12 cm, "
               "seatback rotated 32 degrees from its 20-degree design angle) with the calibrated "
-              "seatback (0.85 m, the longest of the parameter bounds) moves about 12 + 85 (sin 52 - sin 20) = 49.9 cm; the paper's seats move 33-37 cm"),
+              "seatback (0.85 m, the longest of the parameter bounds) moves about "
+              "12 + 85 (sin 52 - sin 20) = 49.9 cm; the paper's two seats move 32.3 and 36.7 cm"),
     "packaging_seatpan_cm": (12.0, "12 cm: the seat-pan stroke limit, which no feasible design exceeds"),
     "weighted_score_points": (0.0, "0 points: the lowest score a pulse can earn"),
     "robustness_worst_capping_percent": (100.0, "100 % of capping = the capping limit (as above)"),

@@ -100,7 +100,8 @@ def test_fronts_that_do_not_overlap_say_so():
 
 
 def test_hypervolume_hand_computed_with_the_fixed_reference():
-    pts = np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0], [5.0, 0.5], [2.5, 2.5]])  # (5, .5) beyond r; (2.5, 2.5) dominated
+    # (5, .5) lies beyond the reference, (2.5, 2.5) is dominated
+    pts = np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0], [5.0, 0.5], [2.5, 2.5]])
     assert hypervolume_2d(pts, [4.0, 4.0]) == pytest.approx(3 * 1 + 2 * 1 + 1 * 1)
     ref, why = default_reference(["weighted_capping_percent", "packaging_seatback_top_cm"])
     assert ref == [100.0, 50.0] and "capping limit" in why[0] and "cm" in why[1]
@@ -141,7 +142,8 @@ def test_paper_design_infeasible_is_hollow_and_labelled():
     definition = SimpleNamespace(constraints=Constraints())
     assert infeasible_label(definition, (0.0603, -12.8, -0.5)) == "infeasible: stroke 12.06 cm > 12"
     assert infeasible_label(definition, (-5.0, -12.8, -0.5)) is None
-    assert infeasible_label(definition, (-5.0, 1.5, 1.5)) == "infeasible: seatback rotation 33.5 deg > 32, 2 capped pulses"
+    assert (infeasible_label(definition, (-5.0, 1.5, 1.5))
+            == "infeasible: seatback rotation 33.5 deg > 32, 2 capped pulses")
     fronts = {"pp": (SimpleNamespace(seat="passive"), [(None, (40.0, 30.0)), (None, (35.0, 32.0))]),
               "ps": (SimpleNamespace(seat="semiactive"), [(None, (38.0, 29.0))])}
     points = {"paper passive seat": (39.1, 32.3), "paper semiactive seat": (36.3, 36.7)}

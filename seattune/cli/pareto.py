@@ -72,7 +72,7 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
             "population_size", OPTUNA_NSGA_POPULATION))
         histories_in[ostudy.study_name] = (complete, size)
 
-    ref, reasons = _reference(reference, names, InputError)
+    ref, reasons = _reference(reference, names)
     ref_min = to_minimisation(np.array(ref)[None, :], directions)[0]
 
     summary = {"objectives": names, "directions": directions, "reference_point": ref,
@@ -146,9 +146,11 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
     click.echo(f"written to {out_dir}")
 
 
-def _reference(reference, names, InputError):
+def _reference(reference, names):
+    """The hypervolume reference point (natural units) and the reason for each coordinate."""
     import numpy as np
 
+    from seattune.errors import InputError
     from seattune.optimize.pareto import default_reference
 
     if reference:
