@@ -85,13 +85,15 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
                                    to_minimisation(np.array([t.values for t in complete]).reshape(-1, 2), directions),
                                    [bool(t.user_attrs.get("feasible")) for t in complete], ref_min, size)
         histories[name] = hist
-        ok, change, since = converged([h["hypervolume"] for h in hist])
+        # the rule looks at complete generations only (a run stopped by --timeout ends in a partial one)
+        whole = [h["hypervolume"] for h in hist if h["trials"] == h["generation"] * size]
+        ok, change, since = converged(whole)
         history_rows += [[name, h["generation"], h["trials"], h["feasible"], h["front_size"], h["hypervolume"]]
                          for h in hist]
         summary["studies"][name] = {
             "seat": definition.seat if definition else None, "trials": len(complete), "front_size": len(front),
             "hypervolume": hypervolume_2d(pts, ref_min) if len(pts) else 0.0,
-            "generation_size": size, "generations": len(hist),
+            "generation_size": size, "generations": len(hist), "complete_generations": len(whole),
             "converged": ok, "hypervolume_change_last_3_generations": change, "converged_since_generation": since}
 
     paper_points, paper_feasibility, paper_status = {}, {}, {}
@@ -173,11 +175,11 @@ def convergence_text(s: dict) -> str:
             f"{CONVERGENCE_WINDOW} generations of {s['generation_size']} trials")
     change = s["hypervolume_change_last_3_generations"]
     if change is None:
-        return f"convergence unknown: {s['generations']} generations, too few for the rule ({rule})"
+        return f"convergence unknown: {s['complete_generations']} complete generations, too few for the rule ({rule})"
     if s["converged"]:
         return (f"converged ({rule}: {100 * change:.2f} %; holds from generation "
-                f"{s['converged_since_generation']} of {s['generations']})")
-    return f"NOT converged ({rule}: {100 * change:.2f} % after {s['generations']} generations)"
+                f"{s['converged_since_generation']} of {s['complete_generations']} complete)")
+    return f"NOT converged ({rule}: {100 * change:.2f} % after {s['complete_generations']} complete generations)"
 
 
 def _baseline_and_candidate(fronts):
