@@ -345,7 +345,7 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
             v = [val for _, val in front]
             seat = definition.seat if definition else "?"
             (line,) = ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
-                              label=f"{seat} seat, best designs found ({name}: {len(front)} feasible trials)")
+                              label=f"{seat} seat: best feasible trade-offs found ({len(front)} trials of {name})")
             colours[name] = line.get_color()
     for label, (a, b) in paper_points.items():
         bad = paper_status.get(label)
@@ -353,6 +353,10 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
                 markeredgewidth=1.5, label=f"{label} (reference only){': ' + bad if bad else ': feasible'}")
     if comparison is not None:
         _draw_comparison(ax, comparison)
+        gaps = [f"no comparison at equal {_short(r['level_objective'])[0]}: the fronts do not overlap in it"
+                for r in (comparison["at_equal_first"], comparison["at_equal_second"]) if r["overlap"] is None]
+        if gaps:
+            ax.text(0.02, 0.02, "\n".join(gaps), transform=ax.transAxes, fontsize=8, va="bottom")
     ax.set_xlabel(objective_axis_label(names[0], directions[0]), fontsize=9)
     ax.set_ylabel(objective_axis_label(names[1], directions[1]), fontsize=9)
     ax.set_title("Feasible non-dominated trials of " + ", ".join(fronts)
@@ -410,7 +414,11 @@ def plot_comparison(c, fronts, names, directions):
             ax.grid(alpha=0.3)
             ax.axhline(0, color="k", lw=0.6)
         if r["overlap"] is None:
-            top.text(0.5, 0.5, f"the fronts do not overlap in {at}", transform=top.transAxes, ha="center")
+            import textwrap
+
+            top.text(0.5, 0.5, textwrap.fill(coverage_text(r, base, cand), 60), transform=top.transAxes,
+                     ha="center", va="center", fontsize=8)
+            bottom.set_axis_off()
             continue
         pts = [to_minimisation(np.array([v for _, v in fronts[n][1]]).reshape(-1, 2), directions) for n in (base, cand)]
         xs, d, pct = improvement_curve(*pts, along=along, interpolation=c["interpolation"])
