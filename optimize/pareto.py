@@ -145,8 +145,8 @@ def compare_fronts(baseline: np.ndarray, candidate: np.ndarray, *, along: int = 
     the difference in percent of the baseline's value; ``overlap`` is None (and the rest empty)
     where the fronts share no range of objective ``along``.
     """
-    B = np.asarray(baseline, dtype=float).reshape(-1, 2)[:, [along, 1 - along]]
-    C = np.asarray(candidate, dtype=float).reshape(-1, 2)[:, [along, 1 - along]]
+    B = _sorted_front(np.asarray(baseline, dtype=float).reshape(-1, 2)[:, [along, 1 - along]])
+    C = _sorted_front(np.asarray(candidate, dtype=float).reshape(-1, 2)[:, [along, 1 - along]])
     ov = overlap(B, C)
     out = {"along": along, "interpolation": interpolation, "overlap": ov, "levels": [],
            "largest": None, "median": None,
@@ -174,8 +174,8 @@ def improvement_curve(baseline: np.ndarray, candidate: np.ndarray, *, along: int
                       interpolation: str = "staircase", grid: int = 2001):
     """``(levels, improvement, improvement in percent of the baseline)`` on ``grid`` evenly spaced
     levels of objective ``along`` across the fronts' overlap (empty arrays where none)."""
-    B = np.asarray(baseline, dtype=float).reshape(-1, 2)[:, [along, 1 - along]]
-    C = np.asarray(candidate, dtype=float).reshape(-1, 2)[:, [along, 1 - along]]
+    B = _sorted_front(np.asarray(baseline, dtype=float).reshape(-1, 2)[:, [along, 1 - along]])
+    C = _sorted_front(np.asarray(candidate, dtype=float).reshape(-1, 2)[:, [along, 1 - along]])
     ov = overlap(B, C)
     if ov is None:
         return np.zeros(0), np.zeros(0), np.zeros(0)
