@@ -337,16 +337,14 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
     from matplotlib.figure import Figure
 
     paper_status = paper_status or {}
-    fig = Figure(figsize=(8, 6), constrained_layout=True)
+    fig = Figure(figsize=(8, 7.5), constrained_layout=True)
     ax = fig.add_subplot()
-    colours = {}
     for name, (definition, front) in fronts.items():
         if front:
             v = [val for _, val in front]
             seat = definition.seat if definition else "?"
-            (line,) = ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
-                              label=f"{seat} seat: best feasible trade-offs found ({len(front)} trials of {name})")
-            colours[name] = line.get_color()
+            ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
+                    label=f"{seat} seat: best feasible trade-offs found ({len(front)} trials of {name})")
     for label, (a, b) in paper_points.items():
         bad = paper_status.get(label)
         ax.plot([a], [b], "*", ms=14, linestyle="none", markerfacecolor="none" if bad else None,
@@ -364,7 +362,7 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
                     "grey: at equal x (y saved),\nred: at equal y (x saved); negative: the "
                     f"{comparison['candidate']} front is worse" if comparison is not None else ""), fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16))  # below: keeps the points clear
     return fig
 
 
