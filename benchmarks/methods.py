@@ -199,8 +199,8 @@ def main(argv=None) -> None:
     for row in [header, *rows]:
         print("  ".join(f"{c:.4f}" if isinstance(c, float) else str(c) for c in row))
     plot(results, out / "best_feasible_vs_time.png",
-         f"{Path(a.study).name}: best feasible value against wall time, {a.budget_s:g} s per method, "
-         f"{a.n_jobs} workers")
+         f"{Path(a.study).name}: best feasible value against wall time, {a.budget_s:g} s per run, "
+         f"{a.n_jobs} worker process{'es' if a.n_jobs > 1 else ''} per run")
 
 
 if __name__ == "__main__":
