@@ -189,6 +189,10 @@ def main(argv=None) -> None:
         r = json.loads(f.read_text())
         if r["budget_s"] == a.budget_s:
             results.append(r)
+    if not results:  # never overwrite a folder's summary with an empty one
+        found = sorted({json.loads(f.read_text())["budget_s"] for f in out.glob("*-*/result.json")})
+        sys.exit(f"error: --out {out}: no runs with --budget-s {a.budget_s:g} (runs there: "
+                 + (", ".join(f"{b:g} s" for b in found) if found else "none") + "); nothing written")
     results.sort(key=lambda r: (METHODS.index(r["method"]), r["seed"]))
     keys = ("method", "seed", "budget_s", "wall_s", "n_trials", "n_jobs", "load_average_1_5_15_min", "best_feasible")
     (out / "summary.json").write_text(json.dumps([{k: r.get(k) for k in keys} for r in results], indent=1))

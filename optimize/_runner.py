@@ -235,7 +235,12 @@ def paper_design(study: StudyDefinition) -> dict[str, float]:
     from seattune.optimize.space import design_of
 
     defaults = {p.name: p.default for p in model_parameters(study.seat, controller=study.controller)}
-    return design_of(study.variables, {**defaults, **study.fixed})
+    design = design_of(study.variables, {**defaults, **study.fixed})
+    for v in study.variables:
+        if not v.lower <= design[v.name] <= v.upper:
+            log.warning("%s: the paper's design has %s = %.6g, outside the study's bounds [%g, %g]; the gradient "
+                        "paths start from the nearest bound", study.path, v.name, design[v.name], v.lower, v.upper)
+    return design
 
 
 def suggest(trial: optuna.Trial, study: StudyDefinition) -> dict[str, float]:

@@ -46,15 +46,27 @@ def _distribution(v):
     return FloatDistribution(v.lower, v.upper, log=v.log)
 
 
+GRADIENT_ORIGINS = ("gradient", "gradient-probe")
+
+
 def start_point(study: StudyDefinition, ostudy: optuna.Study, hybrid: bool) -> tuple[dict, str]:
+    """Where a gradient run starts: ``hybrid``, the best feasible black-box trial; otherwise the
+    last run's best accepted gradient point if the study has one (a run resumes), else the paper's
+    design (the model defaults)."""
+    done = ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    sign = 1 if ostudy.direction == optuna.study.StudyDirection.MINIMIZE else -1
     if hybrid:
-        done = [t for t in ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-                if t.user_attrs.get("feasible") and t.user_attrs.get("origin") != "gradient"]
-        if done:
-            sign = 1 if ostudy.direction == optuna.study.StudyDirection.MINIMIZE else -1
-            best = min(done, key=lambda t: sign * t.value)
+        box = [t for t in done if t.user_attrs.get("feasible") and t.user_attrs.get("origin") not in GRADIENT_ORIGINS]
+        if box:
+            best = min(box, key=lambda t: sign * t.value)
             return {k: float(v) for k, v in best.params.items()}, f"best black-box trial {best.number}"
         log.warning("no feasible black-box trial yet: starting from the model defaults")
+    else:
+        kept = [t for t in done if t.user_attrs.get("origin") in GRADIENT_ORIGINS and t.user_attrs.get("accepted")]
+        if kept:
+            best = min(kept, key=lambda t: (sum(max(float(c), 0.0) for c in t.system_attrs.get("constraints", [])),
+                                            sign * t.value))
+            return {k: float(v) for k, v in best.params.items()}, f"trial {best.number}, where the last gradient run got to"
     return paper_design(study), "model defaults (paper's parameters)"
 
 
@@ -190,8 +202,10 @@ class _OutOfTime(Exception):
 def prepare(study: StudyDefinition, storage_url: str, hybrid: bool, allow_changed: bool):
     """The study in its storage (definition recorded, stale trials failed) and the start:
     (optuna study, start design, what the start is)."""
-    if any(v.kind != "float" for v in study.variables):
-        raise ValueError("gradient-based tuning needs continuous (float) design variables")
+    other = [f"{v.name} ({v.kind})" for v in study.variables if v.kind != "float"]
+    if other:
+        raise ValueError(f"parameters: gradient-based tuning needs continuous (float) design variables, not "
+                         f"{', '.join(other)}")
     if len(study.objectives) != 1:
         raise ValueError(f"gradient-based tuning needs one objective, the study has {len(study.objectives)}")
     storage = open_storage(storage_url)

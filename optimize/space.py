@@ -147,7 +147,7 @@ def _step_variable(e, loc, name, kind, decl, declared, base, ranges) -> DesignVa
     if origin in declared and declared[origin].unit != decl.unit:
         raise InputError(f"{loc}.step_from", f"{origin!r} is in {declared[origin].unit}, {name} in {decl.unit}: "
                                              "a step needs the same unit")
-    if kind != "float" or e.get("log", False):
+    if kind != "float" or e.get("log", False) or "choices" in e:
         raise InputError(loc, "a step variable is a float on a linear scale: expected no kind, choices or log")
     lo, hi = e.get("lower"), e.get("upper")
     for key, v in (("lower", lo), ("upper", hi)):

@@ -75,14 +75,36 @@ def run_trust_region(study: StudyDefinition, *, storage_url: str, hybrid: bool =
     """Run the trust region on a study from the paper's design (``hybrid``: from the best
     feasible black-box trial of the study), recording every exact evaluation in the study, and
     return the trial of the last accepted point (feasibility first, then the objective)."""
+    from seattune.errors import Fault
+    from seattune.optimize import _signals
+    from seattune.optimize._runner import redact
+
+    try:
+        with _signals.stop_on_signals():
+            return _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radius,
+                        allow_changed_problem, echo, timeout_s)
+    except _signals.Interrupted as exc:
+        raise Fault(str(study.path), f"{exc}: stopped after the evaluation under way; every finished evaluation is "
+                                     f"kept in {redact(storage_url)}; run the same command to continue from the "
+                                     "last accepted point") from None
+
+
+def _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radius, allow_changed_problem, echo,
+         timeout_s):
+    from seattune.optimize import _signals
+    from seattune.optimize.report import paper_trial
+
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     ostudy, design, origin = prepare(study, storage_url, hybrid, allow_changed_problem)
+    # the paper's design evaluated first in a study: its trial is the one reports compare against
+    as_paper = origin.startswith("model defaults") and paper_trial(ostudy.get_trials(deepcopy=False)) is None
     problem = TuningProblem(study, n_jobs=n_jobs)
     sign = -1.0 if study.objectives[0].direction == "maximize" else 1.0
     box = UnitBox(study)
     trials, pending = {}, {}
 
     def exact(u, kind, attrs):
+        _signals.check()  # between evaluations: a stop signal never cuts one short
         if deadline is not None and time.monotonic() > deadline:
             raise OutOfTime
         try:
@@ -100,8 +122,9 @@ def run_trust_region(study: StudyDefinition, *, storage_url: str, hybrid: bool =
     def report(it, u, f, c, accepted, line):
         if tuple(u) in pending:
             ev, attrs = pending.pop(tuple(u))
+            kind = "paper" if as_paper and attrs.get("iteration") == 0 else "gradient"
             trials[tuple(u)] = record_trial(ostudy, study, problem, box.design(u), ev, {
-                "origin": "gradient", "start": origin, **attrs, "accepted": accepted, "pulses": compact_pulses(ev)})
+                "origin": kind, "start": origin, **attrs, "accepted": accepted, "pulses": compact_pulses(ev)})
         echo(line.replace("{objective}", f"{sign * f:.6f}" if np.isfinite(f) else "nan"))
 
     result = minimise(exact, box.unit(design), step=step, penalty=penalty, radius=radius,

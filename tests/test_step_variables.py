@@ -92,6 +92,8 @@ def test_every_sampled_profile_is_ordered_and_the_export_has_model_values(tmp_pa
     (STEPS.replace("lower = -40.0", "lower = -400.0"), "parameters[1]", "outside its admissible range"),
     (STEPS.replace('lower = -40.0\nupper = 0.0', 'lower = -40.0\nupper = 0.0\nlog = true'), "parameters[1]",
      "linear scale"),
+    (STEPS.replace('lower = -40.0\nupper = 0.0', 'lower = -40.0\nupper = 0.0\nchoices = [-20.0, -10.0]'),
+     "parameters[1]", "linear scale"),
     ('\n[[parameters]]\nname = "control.a2"\nstep_from = "control.a1"\nlower = -40.0\nupper = 0.0\n'
      '\n[[parameters]]\nname = "control.a1"\nlower = 50.0\nupper = 90.0\n', "parameters[0].step_from", "list it first"),
 ])

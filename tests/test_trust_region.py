@@ -89,10 +89,34 @@ def test_tune_gradient_records_every_exact_evaluation_and_descends(tmp_path):
     st = optuna.load_study(study_name="tr", storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(str(tmp_path / "tr" / "journal.log"))))
     origins = [t.user_attrs["origin"] for t in st.trials]
-    assert origins.count("gradient-probe") >= 4 and origins[0] == "gradient"
+    # the start, the paper's design, is the study's paper trial (reports compare against it)
+    assert origins.count("gradient-probe") >= 4 and origins[0] == "paper"
     problem = TuningProblem(load_study(f))
-    points = [t for t in st.trials if t.user_attrs["origin"] == "gradient"]
+    points = [t for t in st.trials if t.user_attrs["origin"] in ("paper", "gradient")]
     kept = [t.values[0] for t in points if t.user_attrs.get("accepted", True)]
     assert all(b <= a for a, b in zip(kept, kept[1:]))  # capping_percent is minimised; all feasible here
     for t in points[:2]:
         assert problem.evaluate(dict(t.params)).values[0] == t.values[0]  # the exact model's values
+
+
+@pytest.mark.slow
+def test_a_second_gradient_run_continues_and_hybrid_starts_from_a_black_box_trial(tmp_path):
+    text = small_study_text("again", 3, parameters=("control.Kv", "control.K_MR"))
+    f = tmp_path / "again.toml"
+    f.write_text(text.replace('kind = "score"', 'kind = "capping_percent"'))
+    args = ["tune", str(f), "--results", str(tmp_path)]
+    assert CliRunner().invoke(cli, args + ["--gradient", "--iterations", "1"]).exit_code == 0
+    st = optuna.load_study(study_name="again", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "again" / "journal.log"))))
+    kept = [t for t in st.trials if t.user_attrs["origin"] in ("paper", "gradient") and t.user_attrs["accepted"]]
+    last = min(kept, key=lambda t: t.value)  # capping_percent is minimised; all feasible here
+    r = CliRunner().invoke(cli, args + ["--gradient", "--iterations", "1"])
+    assert r.exit_code == 0 and f"start (trial {last.number}, where the last gradient run got to)" in r.output, r.output
+    r = CliRunner().invoke(cli, args + ["--n-trials", str(len(st.trials) + 3)])  # three black-box trials
+    assert r.exit_code == 0, r.output
+    st = optuna.load_study(study_name="again", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "again" / "journal.log"))))
+    box = [t for t in st.trials if t.user_attrs.get("origin") not in ("gradient", "gradient-probe")]
+    best = min((t for t in box if t.user_attrs.get("feasible")), key=lambda t: t.value)
+    r = CliRunner().invoke(cli, args + ["--hybrid", "--iterations", "1"])
+    assert r.exit_code == 0 and f"start (best black-box trial {best.number})" in r.output, r.output

@@ -140,6 +140,9 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
     for name, s in summary["studies"].items():
         click.echo(f"{name}: {s['front_size']} non-dominated feasible trials of {s['trials']}, "
                    f"hypervolume {s['hypervolume']:.5g}; {convergence_text(s)}")
+        if s["front_size"] and s["hypervolume"] == 0.0:
+            click.echo(f"  note: no point of the {name} front is better than the reference point in both "
+                       "objectives, so its hypervolume is 0: choose a worse --reference")
     for label, f in paper_feasibility.items():
         click.echo(f"{label} (reference point only): " + ("feasible" if f["feasible"] else "INFEASIBLE (" + ", ".join(
             f"{k} over by {v:.3g}" for k, v in f["violations"].items()) + "); not on the feasible fronts"))

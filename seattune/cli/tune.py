@@ -64,7 +64,7 @@ def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, schedul
 
     Several commands, on one machine or several, may run on one PostgreSQL storage at once:
     together they run the study's trials exactly once each."""
-    from seattune.errors import InputError
+    from seattune.errors import Fault, InputError
     from seattune.optimize._runner import redact, run_study, storage_url_of
     from seattune.optimize.study import load_study
 
@@ -75,6 +75,7 @@ def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, schedul
     if backend == "dask" and study.faults is not None:
         raise click.BadParameter("a study with [faults] runs on this machine's processes (--n-jobs), not on Dask",
                                  param_hint="--backend")
+    _check_gradient_options(ctx, gradient, hybrid)
     if gradient or hybrid:
         if gradient_from == "smooth" and study.occupants != ("m50",):
             raise click.BadParameter("the smooth gradient runs the m50 occupant only; the study's [study] occupant "
@@ -103,6 +104,8 @@ def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, schedul
                 trial = run_gradient(study, storage_url=url, hybrid=hybrid, schedule=schedule,
                                      max_iterations=iterations, jit=jit, timeout_s=timeout_s,
                                      allow_changed_problem=allow_changed_problem, echo=click.echo)
+        except Fault:
+            raise
         except ValueError as exc:
             raise InputError(str(study_file), str(exc)) from None
         click.echo(f"gradient-based result added as trial {trial.number} (start: {trial.user_attrs['start']}): "
@@ -140,6 +143,21 @@ def _record_paper_design(ostudy, study) -> None:
     paper = paper_trial(ostudy.get_trials(deepcopy=False))
     if paper is not None:
         ostudy.set_user_attr("paper_design", f"trial {paper.number}: {feasibility_text(study, paper)}")
+
+
+def _check_gradient_options(ctx, gradient, hybrid) -> None:
+    """Gradient options only with --gradient or --hybrid (never silently ignored), and one of the two."""
+    from click.core import ParameterSource
+
+    from seattune.errors import InputError
+
+    if gradient and hybrid:
+        raise InputError("--gradient", "given with --hybrid: choose one (--hybrid starts from the best black-box trial)")
+    if not (gradient or hybrid):
+        for name, option in (("gradient_from", "--gradient-from"), ("smoothing", "--smoothing"),
+                             ("iterations", "--iterations"), ("jit", "--jit/--no-jit")):
+            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+                raise InputError(option, "applies to the gradient paths only: add --gradient or --hybrid")
 
 
 def _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient) -> None:
