@@ -36,8 +36,7 @@ import numpy as np
 
 from seattune.criteria import definitions as D
 from seattune.criteria.backend import EXACT
-from seattune.criteria.definitions import (CFC_ACCEL, CFC_NECK, G, NKM_FINT_N,  # noqa: F401 (re-exported)
-                                           NKM_MINT_EXTENSION_NM, NKM_MINT_FLEXION_NM)
+from seattune.criteria.definitions import G  # noqa: F401 (re-exported: T1a in g)
 from seattune.criteria.filters import cfc_filter
 from seattune.criteria.schema import TimeSeries
 from seattune.errors import InputError

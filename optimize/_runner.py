@@ -46,7 +46,7 @@ from seattune.optimize._budget import BudgetLock, budget_used, has_room, join
 from seattune.optimize._loop import heartbeat_interval, run_trials
 from seattune.optimize._progress import progress_bar
 from seattune.optimize._records import compact_pulses, record_constraints
-from seattune.optimize.problem import TrialFailed, TuningProblem
+from seattune.optimize.problem import TrialFailed, TuningProblem, base_values
 from seattune.optimize.study import StudyDefinition
 
 log = logging.getLogger(__name__)
@@ -230,12 +230,9 @@ def fail_stale_trials(ostudy: optuna.Study) -> int:
 
 def paper_design(study: StudyDefinition) -> dict[str, float]:
     """The model defaults of the design variables (for the semiactive seat: the paper's Tables 2-4)."""
-    from seattune.model.system import model_parameters
-
     from seattune.optimize.space import design_of
 
-    defaults = {p.name: p.default for p in model_parameters(study.seat, controller=study.controller)}
-    design = design_of(study.variables, {**defaults, **study.fixed})
+    design = design_of(study.variables, base_values(study))
     for v in study.variables:
         if not v.lower <= design[v.name] <= v.upper:
             log.warning("%s: the paper's design has %s = %.6g, outside the study's bounds [%g, %g]; the gradient "

@@ -64,8 +64,7 @@ def start_point(study: StudyDefinition, ostudy: optuna.Study, hybrid: bool) -> t
     else:
         kept = [t for t in done if t.user_attrs.get("origin") in GRADIENT_ORIGINS and t.user_attrs.get("accepted")]
         if kept:
-            best = min(kept, key=lambda t: (sum(max(float(c), 0.0) for c in t.system_attrs.get("constraints", [])),
-                                            sign * t.value))
+            best = min(kept, key=lambda t: (excess(t.system_attrs.get("constraints", [])), sign * t.value))
             return {k: float(v) for k, v in best.params.items()}, f"trial {best.number}, where the last gradient run got to"
     return paper_design(study), "model defaults (paper's parameters)"
 
@@ -92,10 +91,15 @@ def constraint_offset(problem: TuningProblem, x: np.ndarray, g_smooth: np.ndarra
     return np.array([g - exact[name] for g, name in zip(g_smooth, names)])
 
 
-def violation(problem: TuningProblem, constraints) -> float:
+def excess(constraints) -> float:
     """Total exceedance of the exact constraints, each in units of its scale (cm / 1 cm, degrees /
     1 degree, capped pulses / 1): 0 when feasible."""
-    return float(sum(max(c, 0.0) for c in constraints))
+    return float(sum(max(float(c), 0.0) for c in constraints))
+
+
+def violation(problem: TuningProblem, constraints) -> float:
+    """:func:`excess` of an evaluation's constraints (the problem names them)."""
+    return excess(constraints)
 
 
 def better(new: tuple[float, float], old: tuple[float, float], tol: float = 1e-9) -> bool:
@@ -147,7 +151,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
             key = tuple(np.round(z, 14))
             if key not in cache:
                 if deadline is not None and time.monotonic() > deadline:
-                    raise _OutOfTime
+                    raise OutOfTime
                 cache.clear()
                 J, dJ, g, dg = obj(lo + span * np.asarray(z), eps)
                 cache[key] = (J, dJ * span, g, dg * span[None, :])
@@ -174,7 +178,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
                            bounds=[(0.0, 1.0)] * u.size, constraints=cons, callback=progress,
                            options={"maxiter": max_iterations, "ftol": 1e-7})
             u_new, nit, message = np.clip(res.x, 0.0, 1.0), int(res.nit), str(res.message)
-        except _OutOfTime:
+        except OutOfTime:
             u_new, nit, message = np.clip(last[0], 0.0, 1.0), iteration[0], "time limit: last iterate"
         fun = obj.value(lo + span * u_new, eps)
         ev_new = problem.evaluate(to_design(u_new))
@@ -195,8 +199,8 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     return best_trial or last_trial
 
 
-class _OutOfTime(Exception):
-    pass
+class OutOfTime(Exception):
+    """The time budget is spent (raised where an evaluation would start)."""
 
 
 def prepare(study: StudyDefinition, storage_url: str, hybrid: bool, allow_changed: bool):

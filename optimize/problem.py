@@ -119,6 +119,14 @@ class Evaluation:
                  "criteria": ev.criteria} for ev in self.pulses]
 
 
+def base_values(study: StudyDefinition) -> dict[str, float]:
+    """Every model parameter's value where the design does not set it: the study's fixed values
+    over the model defaults (what step variables start from)."""
+    from seattune.model.system import model_parameters
+
+    return {**{p.name: p.default for p in model_parameters(study.seat, controller=study.controller)}, **study.fixed}
+
+
 class TuningProblem:
     """Objectives and constraints of a study as a function of the design variables."""
 
@@ -145,10 +153,7 @@ class TuningProblem:
         # equally (objectives are then means over occupants, worst/packaging/constraints over all)
         n_occ = len(study.occupants)
         self.weights = np.tile(w / w.sum(), n_occ) / n_occ
-        from seattune.model.system import model_parameters
-
-        self._base = {**{p.name: p.default for p in model_parameters(study.seat, controller=study.controller)},
-                      **study.fixed}
+        self._base = base_values(study)
         self.protocol = load_protocol(study.protocol)
         self.rotation_sets = rotation_sets(self.protocol)
         if study.faults is not None and client is not None:

@@ -128,9 +128,10 @@ def param_lines(definition: StudyDefinition | None, params) -> list[str]:
     steps = {v.name: v for v in definition.variables if v.step_from} if definition is not None else {}
     if not steps:
         return [f"  {k} = {v:.6g}" for k, v in params.items()]
-    from seattune.optimize.problem import TuningProblem
+    from seattune.optimize.problem import base_values
+    from seattune.optimize.space import model_values
 
-    values = TuningProblem(definition).parameters(dict(params))
+    values = model_values(definition.variables, params, base_values(definition))
     return [f"  {steps[k].parameter} = {values[steps[k].parameter]:.6g} ({k} = {v:.6g})" if k in steps
             else f"  {k} = {v:.6g}" for k, v in params.items()]
 

@@ -25,7 +25,6 @@ import numpy as np
 
 from seattune.criteria import definitions as D
 from seattune.criteria.backend import Smooth
-from seattune.criteria.definitions import SCALES  # noqa: F401 (the smoothing scale of each criterion)
 from seattune.criteria.filters import cfc_filter
 from seattune.criteria.whiplash import criterion_windows, window_inputs
 from seattune.optimize.problem import TuningProblem

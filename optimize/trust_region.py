@@ -10,7 +10,7 @@ at a step the switches do not hide (:data:`STEP`, in the unit box where each var
 confirms it.
 
 One iteration, from the unit-box point u (merit phi = f + mu * violation, f the objective to
-minimise, violation the total exceedance of the exact constraints, :func:`gradient.violation`):
+minimise, violation the total exceedance of the exact constraints, :func:`gradient.excess`):
 
 1. g = grad f and J = the constraints' Jacobian at u: 2 n exact evaluations of the pulse set
    (the pulses spread over ``n_jobs`` processes), each recorded in the study
@@ -40,7 +40,7 @@ import numpy as np
 import optuna
 
 from seattune.optimize._records import compact_pulses
-from seattune.optimize.gradient import UnitBox, prepare, record_trial, violation
+from seattune.optimize.gradient import OutOfTime, UnitBox, excess, prepare, record_trial
 from seattune.optimize.problem import TrialFailed, TuningProblem
 from seattune.optimize.study import StudyDefinition
 
@@ -62,10 +62,6 @@ any gain the objective could offer (an exact penalty: its minimiser is feasible)
 
 RADIUS0, RADIUS_MAX = 0.1, 0.5
 ACCEPT, EXPAND = 0.1, 0.75
-
-
-class OutOfTime(Exception):
-    """Raised by the evaluated function when the time budget is spent."""
 
 
 def run_trust_region(study: StudyDefinition, *, storage_url: str, hybrid: bool = False, n_jobs: int = 1,
@@ -167,7 +163,7 @@ def minimise(fun, u0, *, step: float = STEP, penalty: float = PENALTY, radius: f
         if out is None:
             return np.inf, np.inf, None
         f, c = float(out[0]), np.asarray(out[1], dtype=float)
-        return f + penalty * float(np.sum(np.maximum(c, 0.0))), f, c
+        return f + penalty * excess(c), f, c
 
     try:
         phi, f, c = evaluate(u, "point", {"iteration": 0, "radius": radius})
@@ -175,7 +171,7 @@ def minimise(fun, u0, *, step: float = STEP, penalty: float = PENALTY, radius: f
         return Result(u, np.nan, np.zeros(0), np.inf, 0, count[0], "time limit before the start was evaluated")
     if c is None:
         raise ValueError(f"the start ({start}) cannot be evaluated")
-    echo(0, u, f, c, True, f"start ({start}): exact objective {{objective}}, violation {_excess(c):.4g}")
+    echo(0, u, f, c, True, f"start ({start}): exact objective {{objective}}, violation {excess(c):.4g}")
     it, message = 0, f"{max_iterations} iterations"
     try:
         for it in range(1, max_iterations + 1):
@@ -223,7 +219,7 @@ def minimise(fun, u0, *, step: float = STEP, penalty: float = PENALTY, radius: f
             to_probe = best_probe[0] < (phi_new if good else phi)
             echo(it, u_new, f_new, c_new, good and not to_probe,
                  f"iteration {it}: radius {radius:.3g}, exact objective {{objective}}, violation "
-                 f"{_excess(c_new) if c_new is not None else float('nan'):.4g}, merit {phi_new:.6g} (was "
+                 f"{excess(c_new) if c_new is not None else float('nan'):.4g}, merit {phi_new:.6g} (was "
                  f"{phi:.6g}, predicted {phi - predicted:.6g}): "
                  + ("accepted" if good and not to_probe else "a probe is better" if good else "rejected"))
             if good and rho > EXPAND and np.max(np.abs(d)) > 0.99 * radius:
@@ -233,12 +229,12 @@ def minimise(fun, u0, *, step: float = STEP, penalty: float = PENALTY, radius: f
             if to_probe:
                 phi, f, c, u = best_probe[0], best_probe[1], best_probe[2], best_probe[3]
                 echo(it, u, f, c, True, f"iteration {it}: moved to the best probe, exact objective "
-                                        f"{{objective}}, violation {_excess(c):.4g}, merit {phi:.6g}")
+                                        f"{{objective}}, violation {excess(c):.4g}, merit {phi:.6g}")
             elif good:
                 u, phi, f, c = u_new, phi_new, f_new, c_new
     except OutOfTime:
         message = "time limit"
-    echo(it, u, f, c, True, f"stopped ({message}): exact objective {{objective}}, violation {_excess(c):.4g}")
+    echo(it, u, f, c, True, f"stopped ({message}): exact objective {{objective}}, violation {excess(c):.4g}")
     return Result(u, f, c, phi, it, count[0], message)
 
 
@@ -270,9 +266,5 @@ def _step(g, J, f, c, phi, u, radius, penalty):
     if not np.all(np.isfinite(res.x)):
         return None, 0.0
     d = np.clip(res.x[:n], [b[0] for b in bounds[:n]], [b[1] for b in bounds[:n]])
-    predicted = phi - (f + g @ d + 0.5 * sigma * d @ d + penalty * float(np.sum(np.maximum(c + J @ d, 0.0))))
+    predicted = phi - (f + g @ d + 0.5 * sigma * d @ d + penalty * excess(c + J @ d))
     return d, predicted
-
-
-def _excess(c) -> float:
-    return float(np.sum(np.maximum(c, 0.0)))
