@@ -1,5 +1,5 @@
 CC ?= cc
-CFLAGS ?= -std=c99 -O2 -Wall
+CFLAGS ?= -std=c99 -O2 -Wall -Wextra
 
 main: main.c seattune_controller.c seattune_controller_casadi.c
 	$(CC) $(CFLAGS) -o $@ $^ -lm

@@ -49,5 +49,11 @@ int main(int argc, char **argv) {
     for (i = 0; i < SEATTUNE_N_STATES; i++) printf(" %.17g", state[i]);
     printf("\n");
   }
+  {
+    seattune_controller_faults_t f = seattune_controller_faults();
+    if (f.sensed_held || f.sensed_clipped || f.states_bounded)
+      fprintf(stderr, "guards: %lu non-finite sensed values held, %lu clipped to range, %lu states bounded\n",
+              f.sensed_held, f.sensed_clipped, f.states_bounded);
+  }
   return 0;
 }

@@ -14,8 +14,29 @@ extern const char *const SEATTUNE_STATE_NAMES[SEATTUNE_N_STATES];
 /* sensed layout (SI units): theta_r, theta_r_rate, seatpan_rear, v, v_floor, a, a_floor, seatback_force, F_mr */
 extern const char *const SEATTUNE_SENSED_NAMES[SEATTUNE_N_SENSED];
 
+/* Guards: a non-finite sensed value is rejected (the signal's last finite value used, 0 before
+   the first); a finite one outside [SEATTUNE_SENSED_MIN, SEATTUNE_SENSED_MAX] is clipped to it;
+   every state, given and computed, is kept finite within [SEATTUNE_STATE_MIN, SEATTUNE_STATE_MAX]
+   (so u stays within the damper's voltage range). On clean inputs none of them acts. */
+extern const double SEATTUNE_SENSED_MIN[SEATTUNE_N_SENSED], SEATTUNE_SENSED_MAX[SEATTUNE_N_SENSED];
+extern const double SEATTUNE_STATE_MIN[SEATTUNE_N_STATES], SEATTUNE_STATE_MAX[SEATTUNE_N_STATES];
+
+#define SEATTUNE_FAULT_SENSED_HELD 1u      /* a non-finite sensed value: its last finite value used */
+#define SEATTUNE_FAULT_SENSED_CLIPPED 2u   /* a sensed value outside its range: clipped to it */
+#define SEATTUNE_FAULT_STATE_BOUNDED 4u    /* a state non-finite or outside its bounds: bounded */
+
+/* Counts since the start (or the last reset) and the faults of the last call (bits above). */
+typedef struct {
+  unsigned long sensed_held, sensed_clipped, states_bounded;
+  unsigned last;
+} seattune_controller_faults_t;
+
 /* One control period: state_next from state and the period's sensed signals. Returns 0 on success. */
 int seattune_controller_step(const double state[SEATTUNE_N_STATES], const double sensed[SEATTUNE_N_SENSED],
                   double state_next[SEATTUNE_N_STATES]);
+/* The fault counts (see above). */
+seattune_controller_faults_t seattune_controller_faults(void);
+/* Forget the held sensed values (back to 0) and the fault counts, as at T0. */
+void seattune_controller_reset(void);
 
 #endif

@@ -65,6 +65,9 @@ static const casadi_int casadi_s1[3] = {9, 1, 1};
 
 /* seattune_controller_casadi:(state[8],sensed[9])->(state_next[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=arg[0]? arg[0][0] : 0;
@@ -246,6 +249,7 @@ CASADI_SYMBOL_EXPORT int seattune_controller_casadi_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void seattune_controller_casadi_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void seattune_controller_casadi_incref(void) {
