@@ -44,8 +44,11 @@ def test_simulated_run_round_trips_to_the_same_criteria(tmp_path, run):
     back = read_isomme(tmp_path / "test")
     got = compute_criteria(back).as_dict()
     assert _close(got, compute_criteria(run).as_dict())
-    # NDI and seat travel have no ISO-MME channel in CODE_MAP: not available, not invented
-    assert all(got[k] is None for k in got if k not in EURO_NCAP)
+    # NDI and seat travel have no ISO-MME channel in CODE_MAP: not available, not invented;
+    # seatback rotation has one (SEBA...ANY, the high set's deduction needs it)
+    assert all(got[k] is None for k in got if k not in EURO_NCAP + ("seatback_rot_max_deg",))
+    assert got["seatback_rot_max_deg"] == pytest.approx(compute_criteria(run).seatback_rot_max_deg, rel=1e-12)
+    assert got["seatback_rot_max_deg"] > 1.0
     # the file holds the load-cell moment, My_OC + Fx * 0.01778 m, as a BioRID records it
     lines = _channel_file(tmp_path / "test", WRITE_CODES["upper_neck_my_nm"]).read_text().splitlines()
     stored = np.array([float(x) for x in lines if ":" not in x])
