@@ -55,6 +55,23 @@ EURO_NCAP_WINDOWS: dict[str, str] = {
 }
 """Default evaluation window of each windowed criterion (module docstring, docs/criteria.md)."""
 
+WINDOW_CHOICES = ("protocol", "record")
+OUR_WINDOW_CRITERIA = ("Fsh_pos", "Fsh_neg", "Ftn", "MyU", "FshL", "MyL", "T1a")
+"""The criteria whose T-HRC(end) window is our choice (no text in reach gives theirs; NIC's and
+Nkm's is the text's, vr's the rebound): ``record`` evaluates these over the whole record."""
+
+
+def chosen_windows(choice: str, windows: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The evaluation windows for ``choice`` (``--windows``): ``protocol``, the protocol's
+    ``windows`` (default :data:`EURO_NCAP_WINDOWS`), or ``record``, those with
+    :data:`OUR_WINDOW_CRITERIA` over the whole record (docs/criteria.md measures the difference)."""
+    out = dict(EURO_NCAP_WINDOWS if windows is None else windows)
+    if choice == "record":
+        out.update({k: "record" for k in OUR_WINDOW_CRITERIA})
+    elif choice != "protocol":
+        raise InputError("--windows", f"{choice!r}: expected one of {', '.join(WINDOW_CHOICES)}")
+    return out
+
 CRITERIA_KEYS: tuple[str, ...] = (
     "NIC", "Nkm", "vr", "Fsh_pos", "Fsh_neg", "Ftn", "MyU", "FshL", "MyL", "T1a", "HrCt",
     "NDI_neg", "NDI_pos", "xsp_max_cm", "xsb_max_cm", "seatback_rot_max_deg",

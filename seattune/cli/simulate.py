@@ -51,8 +51,11 @@ def _check_step(step_s: float) -> float:
                    "has apply too) and overlay it on the neck-load and seat-pan velocity figures.")
 @click.option("--protocol", default="kaya2024", show_default=True,
               help="Scoring protocol: kaya2024 (the paper's Table 5), euroncap2026, or a protocol TOML file.")
+@click.option("--windows", "windows_choice", type=click.Choice(("protocol", "record")), default="protocol",
+              show_default=True, help="Criterion windows of criteria.json: the protocol's, or 'record' (neck "
+                                      "loads and T1 over the whole record; docs/criteria.md).")
 def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, out_dir, step_s, duration_s, no_figures, compare,
-             protocol):
+             protocol, windows_choice):
     """Simulate one seat on one pulse: time series (criteria schema), criteria and figures.
 
     Figures (OUT/*.png): upper_neck_loads (shear, tension, moment), seatpan_velocity (actual,
@@ -67,7 +70,7 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
     from seattune.pulses.library import get_pulse
     from seattune.simulation import plots
     from seattune.simulation.simulator import SimulationOptions, Simulator
-    from seattune.criteria.whiplash import compute_criteria
+    from seattune.criteria.whiplash import chosen_windows, compute_criteria
     from seattune.pulses.library import pulse_metrics
     from seattune.scoring.euroncap import assign_limit_set, load_protocol, percent_of_capping, score
 
@@ -83,13 +86,13 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
     result = sim.run(pulse, values)
     ts = result.timeseries
     protocol = load_protocol(protocol)
-    crit = compute_criteria(ts, windows=protocol.criterion_windows).as_dict()
+    crit = compute_criteria(ts, windows=chosen_windows(windows_choice, protocol.criterion_windows)).as_dict()
     lim_name = assign_limit_set(pulse.name, pulse_metrics(pulse).delta_v_kmh, protocol)
     lim = protocol.limit_sets[lim_name]
     out_dir.mkdir(parents=True, exist_ok=True)
     write_timeseries_csv(out_dir / "timeseries.csv", ts)
     doc = {"seat": seat, "controller": sim.model.options.controller, "occupant": occupant, "pulse": pulse.name, "params_file": str(params_file) if params_file else None,
-           "criteria": crit, "limits": lim_name, "score": score(crit, lim).as_dict(),
+           "criteria": crit, "windows": windows_choice, "limits": lim_name, "score": score(crit, lim).as_dict(),
            "percent_of_capping": percent_of_capping(crit, lim)}
     _io.write_json(out_dir / "criteria.json", doc)
     if not no_figures:
