@@ -176,7 +176,7 @@ def read_channel(path: Path, *, data: bool = True, axis: bool = True) -> IsoChan
     reference = ""
     if header.get("Reference channel", "").lower() == "explicit":
         reference = header.get("Reference channel name", "")
-        if len(reference) != 16:
+        if data and len(reference) != 16:
             raise InputError(f"{path}: 'Reference channel name'", f"{reference!r}: expected the 16-character "
                                                                   f"code of the time channel (channel {code})")
         dt = t0 = math.nan
@@ -279,8 +279,9 @@ def read_isomme(path: str | os.PathLike, *, oc_lever_m: float | None = None) -> 
         out["t1_ax_m_s2"] = 0.5 * (out.pop("t1_left") + out.pop("t1_right"))
     out["hr_force_n"] = np.abs(out["hr_force_n"])
     if "seatback_rot_deg" in out:  # rotation from the angle at T0 (the channel may hold the absolute angle)
-        rot = out["seatback_rot_deg"]
-        out["seatback_rot_deg"] = rot - rot[int(np.flatnonzero(ref.time >= -1e-6 * ref.dt)[0])]
+        at_t0 = np.flatnonzero(ref.time >= -1e-6 * ref.dt)
+        if at_t0.size:  # (a record without T0 is refused by the schema)
+            out["seatback_rot_deg"] = out["seatback_rot_deg"] - out["seatback_rot_deg"][at_t0[0]]
     my = found["upper_neck_my_nm"]
     if oc_lever_m is None:
         dummy = my.code[10:12]
