@@ -102,3 +102,19 @@ def test_simulate_scores_with_the_protocol_asked_for(tmp_path):
     assert res.exit_code == 0, res.output
     doc = json.loads((out / "criteria.json").read_text())
     assert doc["score"]["max_points"] == 1.5 and "/ 1.5 [high]" in res.output  # 0.5 x NIC, Fx+, Fz (2026)
+
+
+def test_simulate_windows_record_matches_criteria_over_the_record(tmp_path):
+    from seattune.criteria.whiplash import OUR_WINDOW_CRITERIA, chosen_windows
+
+    out = tmp_path / "sim"
+    res = CliRunner().invoke(cli, ["simulate", "--seat", "passive", "--pulse", "SN16", "--out", str(out),
+                                   "--no-figures", "--windows", "record"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "criteria.json").read_text())
+    ts = read_timeseries_csv(out / "timeseries.csv")
+    whole = {k: "record" for k in OUR_WINDOW_CRITERIA}
+    again = compute_criteria(ts, windows={**chosen_windows("protocol"), **whole}).as_dict()
+    assert doc["windows"] == "record"
+    assert all(abs(again[k] - doc["criteria"][k]) <= 1e-9 * max(1.0, abs(again[k])) for k in CRITERIA_KEYS)
+    assert doc["criteria"]["Fsh_pos"] > compute_criteria(ts).Fsh_pos  # the window matters here
