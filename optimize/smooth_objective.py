@@ -197,10 +197,9 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
 
 
 def _jit_with_reverse(step: ca.Function) -> ca.Function:
-    import os
-    import tempfile
+    from seattune.simulation import _cache
 
-    jo = {"flags": ["-O1"], "verbose": False, "directory": tempfile.mkdtemp(prefix="seattune-jit-") + os.sep}
+    jo = {"flags": ["-O1"], "verbose": False, "directory": _cache.jit_directory()}
     opts = {"jit": True, "compiler": "shell", "jit_options": jo, "cse": True}
     sx_in = [ca.SX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
     return ca.Function(step.name(), sx_in, step.call(sx_in), step.name_in(), step.name_out(),
