@@ -96,8 +96,9 @@ def _unusable(folder: Path, tighten: bool = False) -> str | None:
     st = folder.stat()
     if not stat.S_ISDIR(st.st_mode):
         return "is not a folder"
-    if st.st_uid != os.geteuid():
-        return f"is owned by user id {st.st_uid}, not by this user ({os.geteuid()})"
+    euid = os.geteuid() if hasattr(os, "geteuid") else st.st_uid  # no user ids on Windows
+    if st.st_uid != euid:
+        return f"is owned by user id {st.st_uid}, not by this user ({euid})"
     if st.st_mode & 0o022 and not tighten:
         return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):o})"
     if st.st_mode & 0o077 and tighten:
@@ -181,6 +182,7 @@ def _build(fn: ca.Function, folder: Path, stem: str) -> Path:
     atomically, then its index."""
     sx_in = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     sx_fn = ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(), {"cse": True})
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)  # removed since it was checked
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as scratch:
         gen = ca.CodeGenerator(f"seattune_{fn.name()}", {"prefix": "jit"})
         gen.add(sx_fn)
