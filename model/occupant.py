@@ -360,3 +360,24 @@ def parameters(occ: Occupant) -> tuple[Parameter, ...]:
 
 PARAMETERS: tuple[Parameter, ...] = parameters(load_occupant(DEFAULT_OCCUPANT))
 """The default occupant's (m50) parameters."""
+
+
+def joint_torque(p, joint: str, th, om):
+    """The passive law of ``joint`` (a name in :data:`JOINTS`): a nonlinear rotational spring and
+    a viscous damper, ``-(k th + k3 th^3) - c om``, the cervical joints' k, k3 times
+    ``occupant.neck.k_scale`` and c times ``c_scale``. ``p`` maps parameter names to values or
+    CasADi symbols; th, om the joint's angle (rad, from the design posture) and rate. The seat
+    model (``system._Builder._joints``) and the head-neck model (``model/neck.py``) both use it."""
+    neck = joint in NECK_JOINTS
+    ks = p["occupant.neck.k_scale"] if neck else 1
+    cs = p["occupant.neck.c_scale"] if neck else 1
+    return -ks * (p[f"occupant.{joint}.k"] * th + p[f"occupant.{joint}.k3"] * th ** 3) - p[f"occupant.{joint}.c"] * cs * om
+
+
+def muscle_torque(p, t, head_rate, sw):
+    """The neck muscles' active torque, carried by every cervical joint: damping of the head's
+    rotation rate relative to T1 (``head_rate``, rad/s), ramping in linearly over
+    ``occupant.muscle.rise`` after the reflex delay ``occupant.muscle.delay`` (``sw`` the
+    model's :class:`~seattune.model._smooth.Switches`)."""
+    act = sw.clip((t - p["occupant.muscle.delay"]) / p["occupant.muscle.rise"], 0, 1, 0.05)
+    return -p["occupant.muscle.c_active"] * act * head_rate

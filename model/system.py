@@ -502,17 +502,13 @@ class _Builder:
         p = self.p
         qo, qdo = self.q[2:], self.qd[2:]
         Q = ca.SX.zeros(self.nq)
-        act = self.sw.clip((self.t - p["occupant.muscle.delay"]) / p["occupant.muscle.rise"], 0, 1, 0.05)
         neck_joints = [k for k, j in enumerate(occupant.JOINTS) if j not in ("L5S1", "T12L1")]
         head_rate = sum(qdo[3 + k] for k in neck_joints)  # head relative to T1 (rad/s)
-        tau_muscle = -p["occupant.muscle.c_active"] * act * head_rate
+        tau_muscle = occupant.muscle_torque(p, self.t, head_rate, self.sw)
         torques = {}
         for k, j in enumerate(occupant.JOINTS):
             neck = k in neck_joints
-            ks = p["occupant.neck.k_scale"] if neck else 1
-            cs = p["occupant.neck.c_scale"] if neck else 1
-            th, om = qo[3 + k], qdo[3 + k]
-            tau = -ks * (p[f"occupant.{j}.k"] * th + p[f"occupant.{j}.k3"] * th ** 3) - p[f"occupant.{j}.c"] * cs * om
+            tau = occupant.joint_torque(p, j, qo[3 + k], qdo[3 + k])
             if neck:
                 tau = tau + tau_muscle
             Q[2 + 3 + k] += tau
