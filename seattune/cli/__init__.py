@@ -37,6 +37,7 @@ _COMMANDS = [
     ("bench", "bench"),
     ("bench_storage", "bench_storage"),
     ("sensitivity", "sensitivity"),
+    ("validate", "validate"),
 ]
 
 
