@@ -20,7 +20,7 @@ from seattune import __version__, _io
 from seattune.simulation.corridors import read_corridors
 from seattune.simulation.neck import (NeckOptions, NeckSimulator, plot_response, rate, rating_table,
                                       read_t1_accel, write_response)
-from seattune.simulation.neck_fit import SEGMENT_WEIGHT, VARIABLES, fit
+from seattune.simulation.neck_fit import MID_WEIGHT, PEAK_WEIGHT, SEGMENT_WEIGHT, START, VARIABLES, fit
 
 
 def _sha256(path: Path) -> str:
@@ -48,8 +48,11 @@ def write_fit(t1_file: Path, corridor_file: Path, out_dir: Path, occupant: str =
             "corridors": str(corridor_file), "corridors_sha256": _sha256(corridor_file),
             "data_source": "Stemper et al. 2004 PMHS head-neck tests via saferhbm/validation (Apache-2.0)",
             "occupant": occupant, "muscles": "off", "gravity": "on",
-            "method": "scipy.optimize.least_squares on the distance to the corridor mid-lines "
-                      f"(head-T1 angle and retraction weight 1, segment angles {SEGMENT_WEIGHT}), 0-125 ms",
+            "method": "scipy.optimize.least_squares, 0-125 ms at 1 ms: distance outside the corridors, "
+                      f"{MID_WEIGHT} x distance to the mid-lines, {PEAK_WEIGHT} x peak outside its band "
+                      f"(head-T1 angle and retraction weight 1, segment angles {SEGMENT_WEIGHT}); "
+                      "simulation/neck_fit.py",
+            "start": dict(START),
             "cost": result["cost"], "evaluations": result["evaluations"], "status": result["status"],
             "at_bounds": result["at_bounds"],
             "bounds": {name: list(b) for name, _, _, b in VARIABLES},

@@ -215,3 +215,43 @@ def test_cli_bad_corridor_file_is_a_one_line_error(tmp_path):
     res = CliRunner().invoke(cli, ["validate", "neck", "--t1-accel", str(t1), "--out", str(tmp_path / "o"),
                                    "--corridors", str(corr)])
     assert res.exit_code == 2 and "head_t1_angle_deg" in res.output and "corr.json" in res.output
+
+
+def test_cli_params_file_sets_the_neck_and_names_an_unknown_key(tmp_path):
+    """--params: the occupant.* values apply (a softer neck moves the head further), another
+    model parameter (a whole-model file) is left out, an unknown name is a one-line error."""
+    t1 = _write_t1(tmp_path / "t1.csv", zip(T1_T, T1_A))
+    soft = tmp_path / "soft.toml"
+    soft.write_text('"occupant.neck.k_scale" = 2.0\n"seat.kelvin.k" = 2000.0\n')
+    peaks = {}
+    for name, extra in (("default", []), ("soft", ["--params", str(soft)])):
+        res = CliRunner().invoke(cli, ["validate", "neck", "--t1-accel", str(t1), "--out", str(tmp_path / name), *extra])
+        assert res.exit_code == 0, res.output
+        peaks[name] = np.max(np.loadtxt(tmp_path / name / "response.csv", delimiter=",", skiprows=1)[:, 1])
+    assert peaks["soft"] > 1.5 * peaks["default"]
+    bad = tmp_path / "bad.toml"
+    bad.write_text('"occupant.neck.k_scal" = 2.0\n')
+    res = CliRunner().invoke(cli, ["validate", "neck", "--t1-accel", str(t1), "--out", str(tmp_path / "b"),
+                                   "--params", str(bad)])
+    assert res.exit_code == 2 and "occupant.neck.k_scal" in res.output and "bad.toml" in res.output
+
+
+def test_fit_recovers_the_neck_that_made_the_corridors():
+    """Corridors built around the response of a known neck (+-20 % of each channel's peak about
+    it): the fit, started elsewhere, comes back to that neck (its mid-line term is least there)."""
+    from seattune.simulation.neck_fit import SEGMENTS, fit
+
+    sim = NeckSimulator("m50", NeckOptions())
+    truth = {"occupant.neck.k_scale": 3.0, "occupant.neck.c_scale": 10.0}
+    r = sim.run(T1_T, T1_A, truth)
+    sel = r["time_s"] <= 0.130
+    corridors = {}
+    for name in ("head_t1_angle_deg", "head_t1_retraction_mm", *SEGMENTS):
+        t, y = r["time_s"][sel][::20], r[name][sel][::20]
+        w = 0.2 * np.max(np.abs(y))
+        corridors[name] = np.vstack([np.column_stack([t, y + w]), np.column_stack([t, y - w])[::-1]])
+    result = fit(sim, (T1_T, T1_A), corridors, start={"k_scale": 6.0, "c_scale": 20.0})
+    f = result["factors"]
+    assert f["k_scale"] == pytest.approx(3.0, rel=0.05) and f["c_scale"] == pytest.approx(10.0, rel=0.1)
+    for k in ("upper_k", "lower_k", "c7t1_k"):
+        assert f[k] == pytest.approx(1.0, rel=0.1), (k, f)
