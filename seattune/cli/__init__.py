@@ -38,6 +38,7 @@ _COMMANDS = [
     ("bench_storage", "bench_storage"),
     ("sensitivity", "sensitivity"),
     ("mechanisms", "mechanisms"),
+    ("validate", "validate"),
 ]
 
 
