@@ -1,7 +1,13 @@
-"""The progress bar of a run: drawn only on a terminal, redrawn once per change."""
+"""The progress bar of a run: drawn only on a terminal, redrawn once per change.
+
+A terminal that reports its size as 0 x 0 (a pseudo-terminal nobody has sized: ``script``
+without a controlling terminal, ``docker run -t``, many CI runners) made tqdm compute -1
+rows and hide every bar as "more hidden"; :func:`bar_shape` gives it 80 x 24 there instead.
+"""
 
 from __future__ import annotations
 
+import os
 import sys
 
 import optuna
@@ -20,7 +26,7 @@ class progress_bar:
     def __init__(self, ostudy, total):
         from tqdm import tqdm
 
-        self._bar = tqdm(total=total, initial=len(ostudy.get_trials(deepcopy=False)), unit="trial")
+        self._bar = tqdm(total=total, initial=len(ostudy.get_trials(deepcopy=False)), unit="trial", **bar_shape())
         self._shown = None
 
     def update_from(self, ostudy) -> None:
@@ -33,6 +39,18 @@ class progress_bar:
 
     def close(self) -> None:
         self._bar.close()
+
+
+def bar_shape(stream=None) -> dict:
+    """tqdm's ``ncols``/``nrows`` for a bar on ``stream`` (default standard error): empty (tqdm
+    asks the terminal) unless the terminal reports 0 columns or rows, then 80 x 24."""
+    try:
+        size = os.get_terminal_size((stream or sys.stderr).fileno())
+    except (OSError, ValueError, AttributeError):
+        return {}
+    if size.columns > 0 and size.lines > 0:
+        return {}
+    return {"ncols": size.columns or 80, "nrows": size.lines or 24}
 
 
 def _best_text(ostudy) -> str:

@@ -294,7 +294,11 @@ def _fit(study: CalibrationStudy, results_dir: Path, budget: int, n_jobs: int | 
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=budget, desc=label, unit="eval", dynamic_ncols=True, disable=None)  # terminal only
+        from seattune.optimize._progress import bar_shape
+
+        shape = bar_shape()  # a 0 x 0 terminal: a fixed 80 x 24 (tqdm would hide the bar)
+        bar = tqdm(total=budget, desc=label, unit="eval", dynamic_ncols=not shape, disable=None,  # terminal only
+                   **shape)
 
     def fun(x):
         if problem.n_evaluations >= budget:

@@ -47,12 +47,29 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except BrokenPipeError:
+            _quiet_stdout()
+            ctx.exit(0)  # the reader (``| head -1``) has what it wanted: not an error
         except (InputError, SimulationError) as exc:
             raise click.UsageError(scrub(str(exc)), ctx=None) from None
         except OSError as exc:
             if exc.filename is None:
                 raise
             raise click.UsageError(scrub(_os_error_message(exc)), ctx=None) from None
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at the null device once its reader has closed the pipe, so that
+    the flush at exit writes nowhere instead of printing a second BrokenPipeError."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no real file descriptor (a test runner's buffer)
+        pass
+    finally:
+        os.close(devnull)
 
 
 def _os_error_message(exc: OSError) -> str:

@@ -19,7 +19,7 @@ OPTUNA_NSGA_POPULATION = 50  # Optuna's NSGAIISampler/NSGAIIISampler default pop
                    "hypervolume_history.{csv,png} and summary.json.")
 @click.option("--reference", default=None,
               help="Hypervolume reference point 'A,B' in the objectives' natural units (default: the "
-                   "fixed point of optimize/pareto.py REFERENCE_POINTS, e.g. 100 %% of capping, 50 cm; "
+                   "fixed point of optimize/pareto.py REFERENCE_POINTS, e.g. 100 % of capping, 50 cm; "
                    "never taken from the data, so runs compare).")
 @click.option("--interpolation", type=click.Choice(["staircase", "linear"]), default="staircase",
               show_default=True,
