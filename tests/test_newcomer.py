@@ -97,3 +97,88 @@ def test_pareto_help_shows_percent_signs_once():
 
     res = CliRunner().invoke(cli, ["pareto", "--help"])
     assert res.exit_code == 0 and "%%" not in res.output and "100 % of capping" in " ".join(res.output.split())
+
+
+# ------------------------------------------------------------------ Pareto fronts from their CSVs
+def _synthetic_journal(results: Path, name: str, seed: int, shift: float) -> None:
+    """A two-objective study of 48 trials (about a third infeasible) in a journal file, as
+    ``seattune tune`` keeps it (the objectives' names and each trial's feasibility)."""
+    import numpy as np
+    import optuna
+    from optuna.distributions import FloatDistribution
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    (results / name).mkdir(parents=True)
+    storage = JournalStorage(JournalFileBackend(str(results / name / "journal.log")))
+    study = optuna.create_study(study_name=name, storage=storage, directions=["minimize", "minimize"])
+    study.set_user_attr("objectives", ["weighted_capping_percent", "packaging_seatback_top_cm"])
+    rng = np.random.default_rng(seed)
+    for _ in range(48):
+        x = float(rng.uniform())
+        neck = 30.0 + 15.0 * x + float(rng.uniform(0, 3))
+        packaging = shift + 20.0 * (1.0 - x) ** 2 + float(rng.uniform(0, 3))
+        study.add_trial(optuna.trial.create_trial(
+            values=[neck, packaging], params={"x": x}, distributions={"x": FloatDistribution(0.0, 1.0)},
+            user_attrs={"feasible": bool(rng.uniform() > 0.3)}))
+
+
+def test_pareto_from_front_csvs_gives_the_journals_numbers(tmp_path):
+    """The comparison, hypervolumes, history and convergence from the front files (and the
+    files beside them) are those computed from the journals, to the last digit."""
+    import json
+
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+
+    results = tmp_path / "results"
+    _synthetic_journal(results, "base", 1, 18.0)
+    _synthetic_journal(results, "cand", 2, 16.0)
+    first, again = tmp_path / "from_journals", tmp_path / "from_csv"
+    r = CliRunner().invoke(cli, ["pareto", "base", "cand", "--results", str(results), "--out", str(first),
+                                 "--generation-size", "8"])
+    assert r.exit_code == 0, r.output
+    r2 = CliRunner().invoke(cli, ["pareto", str(first / "base_front.csv"), str(first / "cand_front.csv"),
+                                  "--out", str(again)])
+    assert r2.exit_code == 0, r2.output
+    for name in ("front_comparison.csv", "hypervolume_history.csv", "base_front.csv", "cand_front.csv"):
+        assert (again / name).read_bytes() == (first / name).read_bytes(), name
+    a, b = (json.loads((d / "summary.json").read_text()) for d in (first, again))
+    assert b == a and a["comparison"]["at_equal_first"]["levels"] and a["studies"]["base"]["trials"] == 48
+    assert a["studies"]["base"]["generations"] == 6  # 48 trials in generations of 8
+    assert r2.output.replace(str(again), "OUT") == r.output.replace(str(first), "OUT")
+
+
+def test_pareto_reanalyses_the_committed_fronts(tmp_path):
+    """``seattune pareto`` on results/pareto/with_recliner/*_front.csv (no journals committed)
+    reproduces the committed comparison, which was computed from the journals."""
+    import json
+
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+
+    shipped = ROOT / "results" / "pareto" / "with_recliner"
+    fronts = sorted(str(p) for p in shipped.glob("*_front.csv"))
+    r = CliRunner().invoke(cli, ["pareto", *fronts, "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "front_comparison.csv").read_bytes() == (shipped / "front_comparison.csv").read_bytes()
+    mine, committed = (json.loads((d / "summary.json").read_text()) for d in (tmp_path, shipped))
+    assert mine["comparison"] == committed["comparison"] and mine["studies"] == committed["studies"]
+    assert "largest (at neck measure 35.41 % of capping)" in r.output and "better by 3.06 cm" in r.output
+
+
+def test_pareto_refuses_a_csv_that_is_not_a_front_file(tmp_path):
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+
+    bad = tmp_path / "scores.csv"
+    bad.write_text("a,b\n1,2\n")
+    r = CliRunner().invoke(cli, ["pareto", str(bad), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "scores.csv" in r.output and "_front.csv" in r.output
+    broken = tmp_path / "x_front.csv"
+    broken.write_text("trial,weighted_capping_percent,packaging_seatback_top_cm\n3,nan,2\n")
+    r = CliRunner().invoke(cli, ["pareto", str(broken), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "x_front.csv:2" in r.output

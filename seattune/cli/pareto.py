@@ -33,7 +33,12 @@ OPTUNA_NSGA_POPULATION = 50  # Optuna's NSGAIISampler/NSGAIIISampler default pop
 @STORAGE
 @RESULTS
 def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper_designs, storage, results_dir):
-    """Compare the fronts of studies that share two objectives (e.g. passive vs semiactive)."""
+    """Compare the fronts of studies that share two objectives (e.g. passive vs semiactive).
+
+    Each STUDY is a study file (.toml) or name, read from its storage, or a front file
+    <study>_front.csv an earlier run wrote (results/pareto/), read with the summary.json and
+    hypervolume_history.csv beside it: the committed fronts re-analysed in seconds, without
+    the journals."""
     import numpy as np
 
     from seattune import _io
@@ -47,30 +52,45 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
         to_minimisation,
     )
 
-    loaded = [open_study(s, storage=storage, results_dir=results_dir) for s in studies]
+    from seattune.optimize.front_files import RecordedSeat, is_front_file, read_front_file
+
     names = None
-    fronts, histories_in = {}, {}
+    fronts, histories_in, recorded = {}, {}, {}
     directions = None
-    for ostudy, definition in loaded:
-        obj = ostudy.user_attrs.get("objectives")
-        if len(ostudy.directions) != 2:
-            raise InputError(ostudy.study_name, f"has {len(ostudy.directions)} objectives; a front needs 2")
+    for spec in studies:
+        if is_front_file(spec):  # a front written by an earlier run: no journal needed
+            rec = read_front_file(spec)
+            study_name, obj, dirs = rec.name, rec.objectives, rec.directions
+        else:
+            rec = None
+            ostudy, definition = open_study(spec, storage=storage, results_dir=results_dir)
+            study_name, obj = ostudy.study_name, ostudy.user_attrs.get("objectives")
+            if len(ostudy.directions) != 2:
+                raise InputError(study_name, f"has {len(ostudy.directions)} objectives; a front needs 2")
+            dirs = [d.name.lower() for d in ostudy.directions]
         if names is None:
-            names, directions = obj, [d.name.lower() for d in ostudy.directions]
-        elif obj != names:
-            raise InputError(ostudy.study_name, f"objectives {obj} differ from {names}")
-        feas = feasible_complete(ostudy)
-        vals = np.array([t.values for t in feas]) if feas else np.zeros((0, 2))
-        mask = non_dominated(to_minimisation(vals, directions)) if len(vals) else np.zeros(0, dtype=bool)
-        front = sorted([(t, v) for t, v, m in zip(feas, vals, mask) if m], key=lambda tv: tv[1][0])
-        fronts[ostudy.study_name] = (definition, front)
-        keys = sorted(front[0][0].params) if front else []
-        _io.write_csv(out_dir / f"{ostudy.study_name}_front.csv", ["trial", *names, *keys],
+            names, directions = obj, dirs
+        elif obj != names or dirs != directions:
+            raise InputError(study_name, f"objectives {obj} ({dirs}) differ from {names} ({directions})")
+        if rec is not None:
+            fronts[study_name] = (RecordedSeat(rec.seat), sorted(((t, t.values) for t in rec.front),
+                                                                 key=lambda tv: tv[1][0]))
+            recorded[study_name] = rec
+            keys = list(rec.front[0].params) if rec.front else []
+        else:
+            feas = feasible_complete(ostudy)
+            vals = np.array([t.values for t in feas]) if feas else np.zeros((0, 2))
+            mask = non_dominated(to_minimisation(vals, directions)) if len(vals) else np.zeros(0, dtype=bool)
+            front = sorted([(t, v) for t, v, m in zip(feas, vals, mask) if m], key=lambda tv: tv[1][0])
+            fronts[study_name] = (definition, front)
+            keys = sorted(front[0][0].params) if front else []
+            complete = [t for t in ostudy.get_trials(deepcopy=False) if t.values is not None]
+            size = generation_size or int((definition.method_options if definition else {}).get(
+                "population_size", OPTUNA_NSGA_POPULATION))
+            histories_in[study_name] = (complete, size)
+        front = fronts[study_name][1]
+        _io.write_csv(out_dir / f"{study_name}_front.csv", ["trial", *names, *keys],
                       [[t.number, *v, *[t.params[k] for k in keys]] for t, v in front])
-        complete = [t for t in ostudy.get_trials(deepcopy=False) if t.values is not None]
-        size = generation_size or int((definition.method_options if definition else {}).get(
-            "population_size", OPTUNA_NSGA_POPULATION))
-        histories_in[ostudy.study_name] = (complete, size)
 
     ref, reasons = _reference(reference, names)
     ref_min = to_minimisation(np.array(ref)[None, :], directions)[0]
@@ -80,10 +100,17 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
     history_rows, histories = [], {}
     for name, (definition, front) in fronts.items():
         pts = to_minimisation(np.array([v for _, v in front]), directions) if front else np.zeros((0, 2))
-        complete, size = histories_in[name]
-        hist = hypervolume_history([t.number for t in complete],
-                                   to_minimisation(np.array([t.values for t in complete]).reshape(-1, 2), directions),
-                                   [bool(t.user_attrs.get("feasible")) for t in complete], ref_min, size)
+        if name in recorded:  # a front file: the history its run recorded (a front alone has no history)
+            rec = recorded[name]
+            hist, size = rec.history, generation_size or rec.generation_size or OPTUNA_NSGA_POPULATION
+            n_trials = rec.trials if rec.trials is not None else (hist[-1]["trials"] if hist else len(front))
+        else:
+            complete, size = histories_in[name]
+            hist = hypervolume_history([t.number for t in complete],
+                                       to_minimisation(np.array([t.values for t in complete]).reshape(-1, 2),
+                                                       directions),
+                                       [bool(t.user_attrs.get("feasible")) for t in complete], ref_min, size)
+            n_trials = len(complete)
         histories[name] = hist
         # the rule looks at complete generations only (a run stopped by --timeout ends in a partial one)
         whole = [h["hypervolume"] for h in hist if h["trials"] == h["generation"] * size]
@@ -91,7 +118,7 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
         history_rows += [[name, h["generation"], h["trials"], h["feasible"], h["front_size"], h["hypervolume"]]
                          for h in hist]
         summary["studies"][name] = {
-            "seat": definition.seat if definition else None, "trials": len(complete), "front_size": len(front),
+            "seat": definition.seat if definition else None, "trials": n_trials, "front_size": len(front),
             "hypervolume": hypervolume_2d(pts, ref_min) if len(pts) else 0.0,
             "generation_size": size, "generations": len(hist), "complete_generations": len(whole),
             "converged": ok, "hypervolume_change_last_3_generations": change, "converged_since_generation": since}
@@ -101,8 +128,15 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
         from seattune.optimize.problem import TuningProblem
         from seattune.optimize.report import constraint_text, infeasible_label
 
+        for rec in recorded.values():  # a front file: the paper's designs as its run evaluated them
+            for label, point in rec.paper_designs.items():
+                if label in rec.paper_feasibility:
+                    paper_points[label] = point
+                    paper_feasibility[label] = rec.paper_feasibility[label]
+                    paper_status[label] = rec.paper_feasibility[label].get("label")
         for seat in ("passive", "semiactive"):
-            definition = next((d for d, _ in fronts.values() if d is not None and d.seat == seat), None)
+            definition = next((d for n, (d, _) in fronts.items()
+                               if d is not None and d.seat == seat and n not in recorded), None)
             if definition is not None:
                 problem = TuningProblem(definition)
                 ev = problem.evaluate({})  # the model defaults: the paper's designs
@@ -345,7 +379,7 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
     for name, (definition, front) in fronts.items():
         if front:
             v = [val for _, val in front]
-            seat = definition.seat if definition else "?"
+            seat = (definition.seat if definition else None) or "?"
             ax.step([a for a, _ in v], [b for _, b in v], where="post", marker="o", ms=3,
                     label=f"{seat} seat: best feasible trade-offs found ({len(front)} trials of {name})")
     for label, (a, b) in paper_points.items():
