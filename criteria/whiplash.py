@@ -60,6 +60,33 @@ CRITERIA_KEYS: tuple[str, ...] = (
     "NDI_neg", "NDI_pos", "xsp_max_cm", "xsb_max_cm", "seatback_rot_max_deg",
 )
 
+_UNIT_SUFFIX = {"m^2/s^2": "m2_s2", "m/s": "m_s", "N": "n", "N*m": "nm", "g": "g", "ms": "ms", "deg": "deg",
+                "cm": "cm", "-": ""}
+
+
+def csv_column(key: str) -> str:
+    """The CSV column of criterion ``key``: the name with its unit (``NIC_m2_s2``, ``Fsh_pos_n``,
+    ``MyU_nm``, ``T1a_g``; ``Nkm`` is dimensionless; names that carry a unit already are kept),
+    as the project's CSV columns do (``time_s``, ``upper_neck_fx_n``)."""
+    suffix = _UNIT_SUFFIX[D.DEFINITIONS[key].unit]
+    return key if not suffix or key.endswith("_" + suffix) else f"{key}_{suffix}"
+
+
+CRITERIA_COLUMNS: dict[str, str] = {k: csv_column(k) for k in CRITERIA_KEYS}
+"""Criterion -> its CSV column (``seattune evaluate``); :func:`criteria_from_row` reads either."""
+SCORE_COLUMN = "score_points"
+"""The CSV column of a pulse's Euro NCAP points (``score`` before units were added)."""
+
+
+def criteria_from_row(row: Mapping[str, str]) -> dict[str, float | None]:
+    """The criteria of one ``seattune evaluate`` CSV row (a ``csv.DictReader`` row) by criterion
+    name, from the columns with units or the names without them (files written before)."""
+    out = {}
+    for key, column in CRITERIA_COLUMNS.items():
+        text = row.get(column, row.get(key))
+        out[key] = float(text) if text not in (None, "") else None
+    return out
+
 
 @dataclass(frozen=True)
 class Criteria:

@@ -104,6 +104,13 @@ def weighted_score(trial, definition: StudyDefinition | None) -> float | None:
     return float(sum(w * r["score"] for w, r in zip(weights, records)))
 
 
+def score_unit(trial) -> str:
+    """What a weighted score is, so it is not read as a sum: ``(points per pulse, weighted mean
+    over 23 pulses)``. ``seattune evaluate`` prints the sum over its pulses instead."""
+    n = len(pulse_records(trial.user_attrs.get("pulses")))
+    return f"(points per pulse, weighted mean over {n} pulses)" if n else "(points per pulse, weighted mean)"
+
+
 def _change(new: float, old: float) -> str:
     pct = f", {100 * (new - old) / abs(old):+.2f} %" if old else ""
     return f"{new - old:+.4g}{pct}"
@@ -119,7 +126,7 @@ def paper_lines(ostudy, definition: StudyDefinition | None) -> list[str]:
             + ", ".join(f"{n} = {v:.5g}" for n, v in zip(names, paper.values)))
     s = weighted_score(paper, definition)
     if s is not None and names != ["weighted_score_points"]:
-        line += f", weighted score {s:.5g}"
+        line += f", weighted score {s:.5g} {score_unit(paper)}"
     return [line, f"  {feasibility_text(definition, paper)}"]
 
 
@@ -155,8 +162,8 @@ def best_lines(ostudy, definition: StudyDefinition | None, best) -> list[str]:
                  f"({_change(best.value, paper.value)}; {'better' if better else 'not better'})")
     s_best, s_paper = weighted_score(best, definition), weighted_score(paper, definition)
     if s_best is not None and s_paper is not None and names[0] != "weighted_score_points":
-        lines.append(f"  weighted Euro NCAP score {s_best:.5g} against {s_paper:.5g} ({_change(s_best, s_paper)}"
-                     + ("; lower" if s_best < s_paper else "") + ")")
+        lines.append(f"  weighted Euro NCAP score {s_best:.5g} against {s_paper:.5g} {score_unit(best)[:-1]}; "
+                     f"{_change(s_best, s_paper)}" + ("; lower" if s_best < s_paper else "") + ")")
     if not paper.user_attrs.get("feasible"):
         lines.append("  (the paper's design itself is infeasible, see above)")
     if definition is not None:

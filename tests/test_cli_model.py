@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from seattune.cli import cli
 from seattune.criteria.schema import read_timeseries_csv
-from seattune.criteria.whiplash import CRITERIA_KEYS, compute_criteria
+from seattune.criteria.whiplash import CRITERIA_COLUMNS, CRITERIA_KEYS, compute_criteria
 
 
 def test_simulate_writes_timeseries_criteria_and_figures(tmp_path):
@@ -34,7 +34,7 @@ def test_evaluate_one_row_per_pulse(tmp_path):
     rows = list(csv.DictReader(out.open()))
     assert [r["name"] for r in rows] == ["SN16", "TR24"] and [r["pulse"] for r in rows] == ["10", "12"]
     assert [r["limits"] for r in rows] == ["medium", "high"]
-    assert set(CRITERIA_KEYS) <= set(rows[0])
+    assert set(CRITERIA_COLUMNS.values()) <= set(rows[0])  # the criteria, with units
 
 
 def test_evaluate_compare_draws_the_box_plot(tmp_path):

@@ -179,7 +179,7 @@ def test_cli_rows_per_pulse_and_scenario(tmp_path):
     CliRunner().invoke(cli, ["evaluate", "--seat", "semiactive", "--pulses", "SN16,TR24", "--out", str(plain)])
     ref = list(csv.DictReader(plain.open()))
     for r, q in zip(rows[:2], ref):
-        assert r["NIC"] == q["NIC"] and r["Ftn"] == q["Ftn"] and r["score"] == q["score"]
+        assert r["NIC_m2_s2"] == q["NIC_m2_s2"] and r["Ftn_n"] == q["Ftn_n"] and r["score_points"] == q["score_points"]
     bad = CliRunner().invoke(cli, ["evaluate", "--seat", "semiactive", "--pulses", "SN16", "--faults", SHIPPED,
                                    "--scenario", "nope", "--out", str(out)])
     assert bad.exit_code == 2 and "nope" in bad.output

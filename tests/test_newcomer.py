@@ -182,3 +182,37 @@ def test_pareto_refuses_a_csv_that_is_not_a_front_file(tmp_path):
     broken.write_text("trial,weighted_capping_percent,packaging_seatback_top_cm\n3,nan,2\n")
     r = CliRunner().invoke(cli, ["pareto", str(broken), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "x_front.csv:2" in r.output
+
+
+# ------------------------------------------------------------------ names, units and totals
+def test_evaluate_csv_columns_carry_units_and_the_total_is_labelled_a_sum(tmp_path):
+    """The criteria columns name their units (from each criterion's declared unit); the printed
+    total is the sum of the rows' points over the pulses, and says so."""
+    import csv
+    import re
+
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+    from seattune.criteria.definitions import DEFINITIONS
+    from seattune.criteria.whiplash import criteria_from_row
+
+    out = tmp_path / "e.csv"
+    res = CliRunner().invoke(cli, ["evaluate", "--seat", "passive", "--pulses", "SN16,TR24", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    header = list(rows[0])
+    for column, key, unit in (("NIC_m2_s2", "NIC", "m^2/s^2"), ("Fsh_pos_n", "Fsh_pos", "N"), ("MyU_nm", "MyU", "N*m"),
+                              ("T1a_g", "T1a", "g"), ("HrCt_ms", "HrCt", "ms"), ("vr_m_s", "vr", "m/s"),
+                              ("xsp_max_cm", "xsp_max_cm", "cm"), ("NDI_neg_deg", "NDI_neg", "deg")):
+        assert column in header and DEFINITIONS[key].unit == unit, (column, header)
+    assert "score_points" in header
+    assert "NIC" not in header and "score" not in header and "Nkm" in header
+    total = sum(float(r["score_points"]) for r in rows)
+    m = re.search(r"2/2 pulses, total score ([\d.]+) points \(sum over the 2 pulses, mean ([\d.]+) per pulse", res.output)
+    assert m and float(m.group(1)) == pytest.approx(total, abs=0.006) and float(m.group(2)) == pytest.approx(
+        total / 2, abs=6e-4), res.output
+    # rows written before the units (plain names) and after read alike
+    new = criteria_from_row(rows[0])
+    old = criteria_from_row({k.split("_m2")[0] if k == "NIC_m2_s2" else k: v for k, v in rows[0].items()})
+    assert new == old and new["NIC"] == float(rows[0]["NIC_m2_s2"])

@@ -134,7 +134,7 @@ def test_simulate_and_evaluate_take_the_occupant(tmp_path):
                                    "--out", str(tmp_path / "e.csv")])
     assert res.exit_code == 0, res.output
     row = next(csv.DictReader(open(tmp_path / "e.csv")))
-    assert float(row["NIC"]) == pytest.approx(ref.criteria["NIC"], rel=1e-5)
+    assert float(row["NIC_m2_s2"]) == pytest.approx(ref.criteria["NIC"], rel=1e-5)
     assert "m95 occupant, scaled from m50, uncalibrated" in res.output
     res = CliRunner().invoke(cli, ["evaluate", "--occupant", "m99", "--pulses", "SN16", "--out", str(tmp_path / "x.csv")])
     assert res.exit_code == 2 and "'m99' is not one of 'f05', 'm50', 'm95'" in res.output

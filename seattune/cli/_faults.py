@@ -13,7 +13,7 @@ def evaluate_faults(seat, controller, pulses, values, fault_file: Path, scenario
     one CSV row per (scenario, pulse) with the scenario's noise seed; with ``compare`` the box plot
     (% of capping limit per criterion, one box per scenario, the passive seat beside them)."""
     from seattune import _io
-    from seattune.criteria.whiplash import CRITERIA_KEYS
+    from seattune.criteria.whiplash import CRITERIA_COLUMNS, CRITERIA_KEYS, SCORE_COLUMN
     from seattune.model.faults import load_fault_set
     from seattune.scoring.euroncap import load_protocol
     from seattune.simulation.fault_plots import plot_scenarios
@@ -24,7 +24,7 @@ def evaluate_faults(seat, controller, pulses, values, fault_file: Path, scenario
     scenarios = fs.select(names)
     results = evaluate_scenarios(seat, values, pulses, scenarios, protocol=protocol, controller=controller,
                                  n_jobs=n_jobs)
-    header = ["scenario", "fault_seed", "pulse", "name", *CRITERIA_KEYS, "limits", "score", "error"]
+    header = ["scenario", "fault_seed", "pulse", "name", *CRITERIA_COLUMNS.values(), "limits", SCORE_COLUMN, "error"]
     rows = []
     for sc in scenarios:
         for ev in results[sc.name]:

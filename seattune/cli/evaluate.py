@@ -67,7 +67,7 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
              fault_file, scenario_spec):
     """Evaluate a seat over a pulse set: criteria, limit set and Euro NCAP score per pulse."""
     from seattune import _io
-    from seattune.criteria.whiplash import CRITERIA_KEYS
+    from seattune.criteria.whiplash import CRITERIA_COLUMNS, CRITERIA_KEYS, SCORE_COLUMN
     from seattune.pulses.io import resolve_pulses
     from seattune.scoring.euroncap import load_protocol
     from seattune.scoring.plots import plot_percent_of_capping
@@ -96,7 +96,7 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
         pairs = [(seat, check_controller(seat, controller))]
     load_protocol(protocol)  # a bad name or file fails before any simulation
     pulses = resolve_pulses(pulse_spec)
-    header = (["seat"] if compare else []) + ["pulse", "name", *CRITERIA_KEYS, "limits", "score", "error"]
+    header = (["seat"] if compare else []) + ["pulse", "name", *CRITERIA_COLUMNS.values(), "limits", SCORE_COLUMN, "error"]
     rows, by_seat = [], {}
     for s, c in pairs:
         label = variant_label(s, c)
@@ -121,7 +121,9 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
         ok = [ev for ev in evs if ev.ok]
         total = sum(ev.score["points"] for ev in ok)
         who = "" if occupant == "m50" else f" ({occupant} occupant, scaled from m50, uncalibrated)"
-        click.echo(f"{s}{who}: {len(ok)}/{len(evs)} pulses, total score {total:.2f}; written to {out_file}")
+        mean = f", mean {total / len(ok):.3f} per pulse" if ok else ""
+        click.echo(f"{s}{who}: {len(ok)}/{len(evs)} pulses, total score {total:.2f} points (sum over the {len(ok)} "
+                   f"pulses{mean}; `tune` prints a weighted mean per pulse); written to {out_file}")
     _fail_if_nothing_evaluated(by_seat, params_file, out_file)
 
 
