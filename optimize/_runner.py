@@ -48,6 +48,7 @@ from seattune.optimize._progress import progress_bar
 from seattune.optimize._records import compact_pulses, record_constraints
 from seattune.optimize.problem import TrialFailed, TuningProblem, base_values
 from seattune.optimize.study import StudyDefinition
+from seattune.simulation.batch import warnings_unlogged
 
 log = logging.getLogger(__name__)
 
@@ -252,6 +253,14 @@ def suggest(trial: optuna.Trial, study: StudyDefinition) -> dict[str, float]:
     return out
 
 
+def criteria_warnings(ev, most: int = 3) -> list[str]:
+    """The distinct criteria warnings of an evaluation's pulses (every scenario's), the first
+    ``most`` of them, for the trial's user attribute ``criteria_warnings``."""
+    evaluations = [ev, *getattr(ev, "scenarios", {}).values()]
+    seen = dict.fromkeys(w for e in evaluations for pe in e.pulses for w in pe.warnings)
+    return list(seen)[:most]
+
+
 def make_objective(study: StudyDefinition, problem: TuningProblem):
     """The Optuna objective of ``study``. Each trial records its constraints
     (:func:`record_constraints`), its per-pulse results compactly (:func:`compact_pulses`) and
@@ -260,7 +269,8 @@ def make_objective(study: StudyDefinition, problem: TuningProblem):
         trial.set_user_attr(_definition.TRIAL_ATTR, study.file_sha256)
         design = suggest(trial, study)
         try:
-            ev = problem.evaluate(design)
+            with warnings_unlogged():  # recorded on the trial, told once for the study (tune's summary)
+                ev = problem.evaluate(design)
         except TrialFailed as exc:
             trial.set_user_attr("error", str(exc))
             raise
@@ -269,6 +279,9 @@ def make_objective(study: StudyDefinition, problem: TuningProblem):
         for key, value in problem.trial_attrs(ev).items():  # weighted_score, violations
             trial.set_user_attr(key, value)
         trial.set_user_attr("pulses", compact_pulses(ev))
+        notes = criteria_warnings(ev)
+        if notes:
+            trial.set_user_attr("criteria_warnings", notes)
         return ev.values[0] if len(ev.values) == 1 else list(ev.values)
 
     return objective

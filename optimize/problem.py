@@ -55,6 +55,7 @@ from seattune.criteria.backend import EXACT
 from seattune.scoring import rules
 from seattune.scoring.euroncap import capping_margin, hpl_margin, load_protocol
 from seattune.simulation.batch import PulseEvaluation, evaluate_pulses
+from seattune.simulation.simulator import SimulationOptions
 
 ROTATION = "seatback_rot_max_deg"
 
@@ -154,6 +155,7 @@ class TuningProblem:
         n_occ = len(study.occupants)
         self.weights = np.tile(w / w.sum(), n_occ) / n_occ
         self._base = base_values(study)
+        self.options = SimulationOptions(duration_s=study.duration_s)  # [study] duration_s
         self.protocol = load_protocol(study.protocol)
         self.rotation_sets = rotation_sets(self.protocol)
         if study.faults is not None and client is not None:
@@ -179,7 +181,8 @@ class TuningProblem:
         evs = []
         for occupant in self.study.occupants:
             part = evaluate_pulses(self.study.seat, self.parameters(design), self.pulses, protocol=self.study.protocol,
-                                   controller=self.study.controller, occupant=occupant, **where)
+                                   controller=self.study.controller, occupant=occupant, options=self.options,
+                                   **where)
             if len(self.study.occupants) > 1:  # records name the occupant: SN16@f05
                 part = [replace(ev, pulse=f"{ev.pulse}@{occupant}") for ev in part]
             evs += part
@@ -197,7 +200,8 @@ class TuningProblem:
 
         faults = self.study.faults
         by = evaluate_scenarios(self.study.seat, self.parameters(design), self.pulses, list(faults.scenarios),
-                                protocol=self.study.protocol, controller=self.study.controller, n_jobs=self.n_jobs)
+                                protocol=self.study.protocol, controller=self.study.controller, n_jobs=self.n_jobs,
+                                options=self.options)
         failed = [f"{ev.pulse} under {name}: {ev.error}" for name, evs in by.items() for ev in evs if not ev.ok]
         if failed:
             raise TrialFailed("; ".join(failed))

@@ -110,7 +110,7 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     objective = study.objectives[0]
     if objective.kind not in ("score", "score_margin", "capping_percent", "packaging"):
         raise ValueError(f"objective {objective.kind!r} has no smooth form (robustness): use a black-box method")
-    options = options or SimulationOptions()
+    options = options or getattr(problem, "options", None) or SimulationOptions()  # [study] duration_s
     sim_exact = Simulator.for_seat(study.seat, options=options, controller=study.controller)
     model = _smooth_model(study.seat, study.controller)
     names = [p.name for p in model.parameters]

@@ -14,6 +14,8 @@ A study file::
     storage = ""                         # default: journal file under results/<name>/; or
                                          # postgresql://user@host/db (several commands/machines)
     start_from_paper = true              # the paper's parameters are the first trial
+    duration_s = 0.4                     # simulated record per pulse, s (0.4 default; longer where
+                                         # a trial warns "no rebound peak ... simulate longer")
 
     [method]
     name = "tpe"                         # tpe | cmaes | nsga2 | nsga3 | gp | random | qmc
@@ -143,6 +145,8 @@ WEIGHTINGS = ("uniform", "delta_v_frequency")
 MARGINS = ("hpl", "capping")
 DEFAULT_MARGIN_WEIGHT = 0.1
 DEFAULT_PROTOCOL_NAME = "kaya2024"
+DEFAULT_DURATION_S = 0.4
+"""The simulated record per pulse (s): seattune.simulation.simulator.SimulationOptions.duration_s."""
 AGGREGATES = ("worst", "mean")
 
 
@@ -229,9 +233,11 @@ class StudyDefinition:
     """``[study] occupant``: one name or a list (a robust study over occupants)."""
     faults: FaultSpec | None = None
     """``[faults]``: the fault scenarios a trial runs under, None for the nominal model only."""
+    duration_s: float = 0.4
+    """``[study] duration_s``: the simulated record of each pulse (s); part of the problem."""
 
     PROBLEM_FIELDS = ("seat", "controller", "occupants", "pulse_set", "weighting", "pulse_weights", "objectives", "constraints", "fixed",
-                      "variables", "protocol", "faults")
+                      "variables", "protocol", "faults", "duration_s")
 
     @property
     def stored(self) -> str | dict:
@@ -396,7 +402,8 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
     _unknown(data, {"study", "method", "budget", "pulses", "scoring", "objectives", "constraints", "fixed",
                     "parameters", "faults"}, w)
     study = _get(data, "study", dict, w, {})
-    _unknown(study, {"name", "seat", "controller", "occupant", "seed", "storage", "start_from_paper"}, f"{w}: study")
+    _unknown(study, {"name", "seat", "controller", "occupant", "seed", "storage", "start_from_paper", "duration_s"},
+             f"{w}: study")
     name = check_study_name(_get(study, "name", str, f"{w}: study", path.stem), f"{w}: study.name")
     seat = _get(study, "seat", str, f"{w}: study", required=True)
     if seat not in SEATS:
@@ -416,6 +423,10 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
                                              "sampler seed is this plus an offset, and must fit 32 bits)")
     storage = _get(study, "storage", str, f"{w}: study", "")
     start_from_paper = _get(study, "start_from_paper", bool, f"{w}: study", kind.controlled)
+    duration_s = float(_get(study, "duration_s", (int, float), f"{w}: study", DEFAULT_DURATION_S))
+    if not 0.1 <= duration_s <= 2.0:  # SimulationOptions allows up to 2 s; below 0.1 s no criterion is complete
+        raise InputError(f"{w}: study.duration_s", f"{duration_s!r}: expected a record length in [0.1, 2] s "
+                                                   f"(default {DEFAULT_DURATION_S})")
 
     method_t = _get(data, "method", dict, w, {"name": "tpe"})
     method = _get(method_t, "name", str, f"{w}: method", "tpe")
@@ -488,7 +499,7 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
                            pulse_set=pulse_set, weighting=weighting, pulse_weights=dict(pulse_weights),
                            objectives=objectives, constraints=constraints, fixed=dict(fixed),
                            variables=variables, file_sha256=digest.hexdigest(),
-                           text=raw.decode("utf-8-sig"), protocol=protocol, faults=faults)
+                           text=raw.decode("utf-8-sig"), protocol=protocol, faults=faults, duration_s=duration_s)
 
 
 def _faults(data: Mapping, path: Path, w: str, seat: str, occupants: tuple[str, ...],

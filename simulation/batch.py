@@ -9,6 +9,7 @@ worker processes and a Dask cluster's workers alike, since their tasks are the m
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import logging
@@ -96,10 +97,27 @@ def evaluate_pulse(seat: str, params: Mapping[str, float] | None, pulse, *,
 
 
 _LOGGED: set[str] = set()
+_QUIET = threading.local()
+
+
+@contextlib.contextmanager
+def warnings_unlogged():
+    """Within it, :func:`log_warnings` logs nothing in this thread: the caller reports the
+    evaluations' warnings itself (``seattune tune`` records them on each trial and prints them
+    once for the study, not once per pulse and worker process)."""
+    before = getattr(_QUIET, "on", False)
+    _QUIET.on = True
+    try:
+        yield
+    finally:
+        _QUIET.on = before
 
 
 def log_warnings(evaluations: Sequence[PulseEvaluation]) -> None:
-    """Log each distinct criteria warning of ``evaluations`` once per process."""
+    """Log each distinct criteria warning of ``evaluations`` once per process (none within
+    :func:`warnings_unlogged`)."""
+    if getattr(_QUIET, "on", False):
+        return
     for ev in evaluations:
         for w in ev.warnings:
             if w not in _LOGGED:

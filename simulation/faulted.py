@@ -198,25 +198,27 @@ def evaluate_scenario_pulse(seat, params, pulse, scenario, *, protocol="kaya2024
                            percent_of_capping(crit, lim), warnings=tuple(str(w.message) for w in caught))
 
 
-def _chunk(seat, params, pulses, scenarios, protocol, controller):
-    return [(sc.name, evaluate_scenario_pulse(seat, params, p, sc, protocol=protocol, controller=controller))
+def _chunk(seat, params, pulses, scenarios, protocol, controller, options=None):
+    return [(sc.name, evaluate_scenario_pulse(seat, params, p, sc, protocol=protocol, controller=controller,
+                                              options=options))
             for sc in scenarios for p in pulses]
 
 
 def evaluate_scenarios(seat, params, pulses, scenarios, *, protocol="kaya2024", controller=None,
-                       n_jobs: int = 1) -> dict[str, list[PulseEvaluation]]:
-    """scenario name -> one PulseEvaluation per pulse (in the order given)."""
+                       n_jobs: int = 1, options: SimulationOptions | None = None) -> dict[str, list[PulseEvaluation]]:
+    """scenario name -> one PulseEvaluation per pulse (in the order given); ``options``: the
+    simulation options each scenario starts from (None: the defaults)."""
     from seattune.simulation.batch import log_warnings, worker_count
 
     params = dict(params or {})
     n_jobs = worker_count(n_jobs, len(pulses))
     if n_jobs == 1:
-        flat = _chunk(seat, params, pulses, scenarios, protocol, controller)
+        flat = _chunk(seat, params, pulses, scenarios, protocol, controller, options)
     else:
         from joblib import Parallel, delayed
 
         parts = Parallel(n_jobs=n_jobs)(delayed(_chunk)(seat, params, list(pulses[i::n_jobs]), scenarios, protocol,
-                                                        controller) for i in range(n_jobs))
+                                                        controller, options) for i in range(n_jobs))
         flat = [r for part in parts for r in part]
     out = {}
     for sc in scenarios:

@@ -216,3 +216,74 @@ def test_evaluate_csv_columns_carry_units_and_the_total_is_labelled_a_sum(tmp_pa
     new = criteria_from_row(rows[0])
     old = criteria_from_row({k.split("_m2")[0] if k == "NIC_m2_s2" else k: v for k, v in rows[0].items()})
     assert new == old and new["NIC"] == float(rows[0]["NIC_m2_s2"])
+
+
+# ------------------------------------------------------------------ record length and its warning
+_SHORT_RECORD = """
+[study]
+name = "short"
+seat = "passive"
+seed = 3
+start_from_paper = false
+duration_s = 0.12
+
+[method]
+name = "random"
+
+[budget]
+n_trials = 3
+
+[pulses]
+set = "SN16,TR24"
+
+[[objectives]]
+kind = "score"
+
+[[parameters]]
+name = "seat.kelvin.c"
+lower = 1000.0
+upper = 4000.0
+"""
+
+
+def test_duration_key_sets_the_record_and_its_warning_is_told_once(tmp_path):
+    """``[study] duration_s`` sets the simulated record (the warning names its 0.120 s end);
+    a record too short for the head's rebound warns once for the study (not per pulse, trial or
+    worker), says how to lengthen it, and each trial keeps its warnings."""
+    import optuna
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+    from seattune.optimize.study import load_study
+
+    f = tmp_path / "short.toml"
+    f.write_text(_SHORT_RECORD)
+    assert load_study(f).duration_s == 0.12
+    res = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("no rebound peak") == 1, res.output
+    assert "(0.120 s)" in res.output and "criteria warnings in 3 of 3 trials" in res.output
+    assert "set [study] duration_s (now 0.12 s)" in res.output
+    study = optuna.load_study(study_name="short", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "short" / "journal.log"))))
+    assert all("no rebound peak" in t.user_attrs["criteria_warnings"][0] for t in study.trials)
+    f.write_text(_SHORT_RECORD.replace("duration_s = 0.12", "duration_s = 0.01"))
+    bad = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)])
+    assert bad.exit_code == 2 and "study.duration_s" in bad.output and "0.01" in bad.output
+
+
+def test_shipped_studies_bounds_include_the_calibrated_defaults():
+    """Every independent design variable of a shipped study can reach the model's calibrated
+    (or paper) value: the semiactive Pareto study's recliner hardening excluded its 1.0 N m/rad."""
+    from seattune.optimize.problem import base_values
+    from seattune.optimize.study import load_study
+
+    outside = []
+    for path in sorted((ROOT / "studies").glob("*.toml")):
+        if path.name == "calibration.toml":
+            continue
+        study = load_study(path)
+        base = base_values(study)
+        outside += [(path.name, v.name, base[v.name], v.lower, v.upper) for v in study.variables
+                    if not v.step_from and v.kind != "choice" and not v.lower <= base[v.name] <= v.upper]
+    assert not outside

@@ -228,10 +228,28 @@ def _summary(ostudy, definition) -> str:
         dirs = [d.name.lower() for d in ostudy.directions]
         mask = non_dominated(to_minimisation(np.array([t.values for t in feas]), dirs))
         lines.append(f"Pareto set: {int(mask.sum())} trials: " + ", ".join(str(t.number) for t, m in zip(feas, mask) if m))
+    lines += _warning_lines(trials, definition)
     failed = [t for t in trials if t.state.name == "FAIL"][:5]
     for t in failed:
         lines.append(f"failed trial {t.number}: {t.user_attrs.get('error') or t.system_attrs.get('fail_reason', '?')}")
     return "\n".join(lines)
+
+
+def _warning_lines(trials, definition) -> list[str]:
+    """The criteria warnings of the study's trials, told once (each trial keeps its own in the
+    user attribute ``criteria_warnings``); where the record was too short, how to lengthen it."""
+    warned = [t for t in trials if t.user_attrs.get("criteria_warnings")]
+    if not warned:
+        return []
+    first = warned[0]
+    lines = [f"criteria warnings in {len(warned)} of {len(trials)} trials (each trial's are its user attribute "
+             f"criteria_warnings); first, trial {first.number}: {first.user_attrs['criteria_warnings'][0]}"]
+    if any("no rebound peak" in w for t in warned for w in t.user_attrs["criteria_warnings"]):
+        now = f"{definition.duration_s:g} s" if definition is not None else "0.4 s"
+        where = f" in {definition.path}" if definition is not None else ""
+        lines.append(f"  to simulate longer, set [study] duration_s (now {now}){where}, e.g. duration_s = 0.6: a "
+                     "changed problem, so under a new study name (or resume with --allow-changed-problem)")
+    return lines
 
 
 @click.command("repair-journal")
