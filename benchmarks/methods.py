@@ -152,7 +152,7 @@ def plot(results: list[dict], path: Path, title: str) -> None:
                 label=f"{r['method']} seed {r['seed']} ({r['n_trials']} trials, best {v[-1]:.4f})")
         ax.plot(t, v, ".", color=colours[r["method"]], ms=3)
     ax.set_xlabel("wall time (s)")
-    ax.set_ylabel("best feasible objective (score_margin)")
+    ax.set_ylabel("best feasible objective (score_plus_hpl_margin)")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

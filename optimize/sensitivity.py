@@ -2,7 +2,7 @@
 
 For one seat (and controller), a parameter set and a pulse set: the derivative of every
 criterion of every pulse, of each pulse's Euro NCAP points, of the weighted score and of the
-study objective (``score_margin``: the score plus 0.1 x the headroom below the HPLs, uniform
+study objective (``score_plus_hpl_margin``, kind ``score_margin``: the score plus 0.1 x the headroom below the HPLs, uniform
 pulse weights, the shipped objective) with respect to every model parameter, by reverse-mode AD
 through the smooth model (the model with the smoothing width as an input,
 ``ModelOptions(smoothing_input=True)``) at the small smoothing :data:`SENSITIVITY_EPS`,
@@ -207,7 +207,7 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     ax1.set_yticks(yy, top[::-1], fontsize=8)
     ax1.axvline(0, color="k", lw=0.5)
     ax1.set_xlabel("% change of the objective per % change of the parameter")
-    ax1.set_title("objective (score_margin), ranked")
+    ax1.set_title("objective (score_plus_hpl_margin), ranked")
     ax1.legend(fontsize=8, loc="lower right")
     im = ax2.imshow(np.log10(np.maximum(M, 1e-4)), aspect="auto", cmap="viridis", vmin=-4, vmax=1)
     ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)

@@ -43,6 +43,10 @@ A study file::
     # capping_percent: criteria = { NIC = 1.0, Nkm = 1.0 } (weights of criteria with a capping limit)
     # packaging: quantity = "seatpan" | "seatback_top" (peak displacement, worst pulse, cm)
     # robustness: of = "score" | "capping_percent", measure = "worst" | "spread"
+    # Each objective is named in the output, the storage and exports by its label: kind
+    # score_margin is score_plus_hpl_margin (margin "hpl") or score_plus_capping_margin, score is
+    # weighted_score_points, capping_percent weighted_capping_percent, packaging
+    # packaging_<quantity>_cm, robustness robustness_<measure>_<of> (Objective.label).
 
     [constraints]
     max_seatpan_stroke_cm = 12.0         # finite; a negative limit is warned about (no design meets it)
@@ -95,7 +99,7 @@ margin in points, weighted over the pulses like the score:
 * ``margin = "capping"``: per pulse, max_points * clip(1 - capping_percent / 100, 0, 1), the
   paper's Figure 8 measure (mean percentage of the capping limits).
 
-Measured over 40 random trials of the quickstart design space (README, "Which objective"), the
+Measured over 40 random trials of the quickstart design space (docs/tuning.md, "Which objective"), the
 score spans 0.161 points, the HPL margin 0.073 and the capping margin 0.078: with weight 0.1
 the margin moves the objective by at most ~0.007 points, so it decides between
 designs whose scores are within a few thousandths (the saturated case: on a model where every

@@ -5,7 +5,7 @@ in a fresh temporary folder: a cluster listening on 127.0.0.1 on a free port (an
 in that folder), one database and one password-protected user, the URL for Optuna's RDB storage,
 and a clean stop. PostgreSQL refuses to run as root, so under root the binaries run as the
 ``postgres`` system user (``runuser``) in a folder that user owns. Nothing here is used by the
-tuning itself: a user's server is set up once by hand (README, "Running one study on several
+tuning itself: a user's server is set up once by hand (docs/distributed.md, "Running one study on several
 processes or machines").
 """
 

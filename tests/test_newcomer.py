@@ -287,3 +287,56 @@ def test_shipped_studies_bounds_include_the_calibrated_defaults():
         outside += [(path.name, v.name, base[v.name], v.lower, v.upper) for v in study.variables
                     if not v.step_from and v.kind != "choice" and not v.lower <= base[v.name] <= v.upper]
     assert not outside
+
+
+# ------------------------------------------------------------------ the documentation a clone has
+def _doc_texts() -> dict:
+    return {p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8")
+            for p in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]}
+
+
+def test_docs_name_the_objective_as_it_is_printed():
+    """The objective's printed name (its label) is the one the README uses; ``score_margin``
+    appears only as the study file's ``kind``."""
+    import re
+
+    from seattune.optimize.study import load_study
+
+    label = load_study(ROOT / "studies" / "quickstart.toml").objectives[0].label
+    texts = _doc_texts()
+    assert label == "score_plus_hpl_margin" and label in texts["README.md"]
+    loose = [(name, text[max(0, m.start() - 30):m.end()]) for name, text in texts.items()
+             for m in re.finditer(r"score_margin", text) if "kind" not in text[max(0, m.start() - 10):m.start()]]
+    assert not loose
+
+
+def test_docs_cite_nothing_a_clone_lacks():
+    """No document points at the developers' shared notes, and every docs/*.md the README links exists."""
+    import re
+
+    texts = _doc_texts()
+    assert not [n for n, t in texts.items() if "shared/notes" in t or "domain.md" in t]
+    for target in re.findall(r"\]\((docs/[\w.]+\.md)\)", texts["README.md"]):
+        assert (ROOT / target).is_file(), target
+
+
+def test_readme_commands_exist():
+    """Every ``seattune X`` the README's command table names answers ``--help``."""
+    import re
+
+    from click.testing import CliRunner
+
+    from seattune.cli import cli
+
+    readme = _doc_texts()["README.md"]
+    table = [line for line in readme.splitlines() if line.startswith("| `seattune ")]
+    commands = set()
+    for line in table:
+        first = re.match(r"\| `seattune ([\w-]+(?: [\w-]+)?)`", line).group(1).split()
+        commands.add(tuple(first))
+        commands |= {(first[0], extra) if len(first) > 1 else (extra,)
+                     for extra in re.findall(r"/ `([\w-]+)`", line.split("|")[1])}
+    assert len(commands) >= 16
+    for words in sorted(commands):
+        res = CliRunner().invoke(cli, [*words, "--help"])
+        assert res.exit_code == 0, (words, res.output)

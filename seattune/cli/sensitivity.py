@@ -24,7 +24,7 @@ from seattune.model.seats import seat_kind
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
 def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_check, n_jobs, out_dir):
     """Percent change of every criterion, each pulse's points, the weighted score and the
-    objective (score_margin) per percent change of every model parameter: AD through the smooth
+    objective (score_plus_hpl_margin) per percent change of every model parameter: AD through the smooth
     model at eps = 0.01, checked against exact central differences (sensitivities.csv,
     ranked.png, summary.json in --out)."""
     from seattune.optimize.sensitivity import SENSITIVITY_EPS, sensitivities, write_outputs
@@ -41,7 +41,7 @@ def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_ch
     summary = write_outputs(rows, out_dir, f"{label}, pulses {', '.join(p.name for p in pulses)}, "
                                            f"AD at eps = {SENSITIVITY_EPS}" + (f", {params_file}" if params_file else ""))
     click.echo(f"{len(rows)} sensitivities of {label} on {len(pulses)} pulse(s) -> {out_dir}/sensitivities.csv, ranked.png")
-    click.echo("objective (score_margin), % per %, largest first (AD smooth | exact 1 % differences):")
+    click.echo("objective (score_plus_hpl_margin), % per %, largest first (AD smooth | exact 1 % differences):")
     for r in summary["objective_top"]:
         flag = "" if r["resolvable"] else "  (exact not resolvable)"
         click.echo(f"  {r['parameter']:<32} {r['normalised']:+.4f} | {r['exact_normalised']:+.4f}{flag}")
