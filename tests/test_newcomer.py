@@ -224,7 +224,7 @@ _SHORT_RECORD = """
 name = "short"
 seat = "passive"
 seed = 3
-start_from_paper = false
+start_from_paper = true
 duration_s = 0.12
 
 [method]
@@ -237,7 +237,7 @@ n_trials = 3
 set = "SN16,TR24"
 
 [[objectives]]
-kind = "score"
+kind = "score_margin"
 
 [[parameters]]
 name = "seat.kelvin.c"
@@ -267,6 +267,14 @@ def test_duration_key_sets_the_record_and_its_warning_is_told_once(tmp_path):
     study = optuna.load_study(study_name="short", storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(str(tmp_path / "short" / "journal.log"))))
     assert all("no rebound peak" in t.user_attrs["criteria_warnings"][0] for t in study.trials)
+    # tune's score is labelled a weighted mean per pulse (uniform weights: the mean of the points)
+    from seattune.optimize._records import pulse_records
+
+    paper = study.trials[0]
+    points = [r["score"] for r in pulse_records(paper.user_attrs["pulses"])]
+    mean = f"{sum(points) / len(points):.5g}"
+    assert (f"paper's parameters (trial 0): score_plus_hpl_margin = {paper.value:.5g}, weighted score {mean} "
+            "(points per pulse, weighted mean over 2 pulses)") in res.output, res.output
     f.write_text(_SHORT_RECORD.replace("duration_s = 0.12", "duration_s = 0.01"))
     bad = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)])
     assert bad.exit_code == 2 and "study.duration_s" in bad.output and "0.01" in bad.output
