@@ -16,6 +16,7 @@ Columns not in :data:`CHANNELS` are allowed and kept as they are (any finite flo
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from seattune import _input
 from seattune._io import write_csv
 from seattune.errors import InputError
 
@@ -85,6 +87,15 @@ CHANNELS: tuple[Channel, ...] = (
     Channel("seatback_rot_deg", "deg", "seatback rotation from its initial angle",
             "rearward positive", False),
 )
+
+#: Largest magnitude a schema channel of each unit can have in a sled test or its simulation;
+#: beyond it a value is a sensor, unit or file fault, refused by the readers of files
+#: (:func:`check_physical`). Generous: a head striking a rigid surface peaks at a few hundred g,
+#: neck loads stay below a few kN and N*m, seat travel below a metre.
+PHYSICAL_BOUNDS: Mapping[str, tuple[float, str]] = MappingProxyType({
+    "m/s^2": (1000 * 9.80665, "1000 g"), "m/s": (100.0, "360 km/h"), "N": (1e5, "100 kN"),
+    "N*m": (1e4, "10 kN*m"), "deg": (360.0, "a full turn"), "m": (10.0, "10 m"),
+})
 
 CHANNEL_BY_NAME: Mapping[str, Channel] = MappingProxyType({c.name: c for c in CHANNELS})
 REQUIRED_CHANNELS: tuple[str, ...] = tuple(c.name for c in CHANNELS if c.required)
@@ -180,13 +191,35 @@ def _check_time(t: np.ndarray, where: str, where_sample) -> None:
     dt = float((t[-1] - t[0]) / (t.size - 1))
     off = np.flatnonzero(np.abs(steps - dt) > UNIFORM_RTOL * dt)
     if off.size:
-        i = int(off[0]) + 1
+        # one odd step shifts the mean step, so that every step is off it: name the first step
+        # off the median step (the regular one), the sample that is actually out of place
+        median = float(np.median(steps))
+        odd = np.flatnonzero(np.abs(steps - median) > UNIFORM_RTOL * median)
+        i = int((odd if odd.size else off)[0]) + 1
+        ref = median if odd.size else dt
         raise InputError(where_sample(i),
                          f"step {float(steps[i - 1])!r} s from {float(t[i - 1])!r} s to {float(t[i])!r} s: "
-                         f"expected a uniform step of {dt!r} s (within {UNIFORM_RTOL:.0e} relative)")
+                         f"expected a uniform step of {ref!r} s (within {UNIFORM_RTOL:.0e} relative)")
     if t[0] > 0.5 * dt or t[-1] <= 0:
         raise InputError(where, f"record spans {float(t[0])!r} s to {float(t[-1])!r} s: expected "
                                 "T0 = 0 s inside the record (time 0 is the onset of the impact)")
+
+
+def check_physical(channels: Mapping[str, np.ndarray], where_sample) -> None:
+    """Every schema channel (not ``time_s``, not the extra channels) within its unit's
+    :data:`PHYSICAL_BOUNDS`; ``where_sample(name, i)`` locates sample i of channel ``name``."""
+    for name, values in channels.items():
+        channel = CHANNEL_BY_NAME.get(name)
+        if channel is None or channel.unit not in PHYSICAL_BOUNDS:
+            continue
+        bound, words = PHYSICAL_BOUNDS[channel.unit]
+        bad = np.flatnonzero(np.abs(np.asarray(values, dtype=float)) > bound)
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(where_sample(name, i),
+                             f"{float(values[i])!r} {channel.unit} is beyond any physical {name} (|value| <= "
+                             f"{bound:g} {channel.unit}, {words}); expected a measured or simulated value "
+                             "(check the unit and the sensor)")
 
 
 def read_timeseries_csv(path: str | os.PathLike) -> TimeSeries:
@@ -196,13 +229,13 @@ def read_timeseries_csv(path: str | os.PathLike) -> TimeSeries:
     be a finite number. Errors name the file, the line and the column.
     """
     path = Path(path)
+    text = _input.read_text(path, "time-series CSV file")
+    reader = csv.reader(io.StringIO(text, newline=""))
     try:
-        fh = open(path, newline="", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read the file ({exc.strerror})") from None
-    with fh:
-        rows = [(lineno, row) for lineno, row in enumerate(csv.reader(fh), start=1)
+        rows = [(reader.line_num, row) for row in reader
                 if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    except csv.Error as exc:
+        raise InputError(f"{path}:{reader.line_num}", f"malformed CSV: {exc}") from None
     if not rows:
         raise InputError(str(path), "empty file: expected a header row of channel names")
     header_line, header = rows[0]
@@ -242,6 +275,8 @@ def read_timeseries_csv(path: str | os.PathLike) -> TimeSeries:
     lines = [lineno for lineno, _ in body]
     t = values[:, header.index("time_s")]
     _check_time(t, f"{path}: column 'time_s'", lambda i: f"{path}:{lines[i]}, column 'time_s'")
+    check_physical({name: values[:, c] for c, name in enumerate(header)},
+                   lambda name, i: f"{path}:{lines[i]}, column {name!r}")
     return TimeSeries({name: values[:, c] for c, name in enumerate(header)}, source=str(path))
 
 

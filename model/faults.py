@@ -59,6 +59,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from seattune import _input
 from seattune.errors import InputError
 from seattune.model.controllers import SENSED
 
@@ -169,6 +170,9 @@ class FaultSet:
         if not names:
             return list(self.scenarios)
         by = {s.name: s for s in self.scenarios}
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise InputError(where, f"{twice[0]!r} is listed twice in {names}; expected distinct scenario names")
         bad = [n for n in names if n not in by]
         if bad:
             raise InputError(where, f"{bad[0]!r}: expected one of the scenarios of {self.path}: {self.names()}")
@@ -225,14 +229,9 @@ def load_fault_set(path: str | Path, text: str | None = None) -> FaultSet:
     check that text as the file ``path`` (a fault set kept in a study's storage)."""
     path = Path(path)
     if text is None:
-        try:
-            text = path.read_bytes().decode("utf-8-sig")
-        except OSError as exc:
-            raise InputError(str(path), f"cannot read the fault set ({exc.strerror or exc})") from None
-        except UnicodeDecodeError as exc:
-            raise InputError(str(path), f"not UTF-8 text ({exc})") from None
+        text = _input.read_text(path, "fault set file")  # bounded: a device or FIFO is refused by name
     try:
-        data = tomllib.loads(text)
+        data = _input.parse_toml(text, str(path))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), f"not valid TOML ({exc})") from None
     extra = sorted(set(data) - {"seed", "scenario", "description"})

@@ -16,6 +16,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Iterable, Mapping
 
+from seattune import _input
 from seattune.errors import InputError
 
 
@@ -115,17 +116,12 @@ def read_parameter_values(path: str | Path) -> dict[str, float]:
     tables (``provenance``, ``meta``) are ignored.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is allowed
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read parameter file: {exc.strerror}") from exc
-    except UnicodeDecodeError as exc:
-        raise InputError(str(path), f"not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    text = _input.read_text(path, "parameter file")  # bounded; a byte-order mark is allowed
     try:
         if path.suffix.lower() == ".json":
-            data = json.loads(text)
+            data = _input.parse_json(text, str(path))  # a key given twice is an error, not the last one
         elif path.suffix.lower() == ".toml":
-            data = tomllib.loads(text)
+            data = _input.parse_toml(text, str(path))
         else:
             raise InputError(str(path), "parameter file must end in .toml or .json")
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
@@ -145,6 +141,9 @@ _IGNORED_TABLES = {"provenance", "meta", "objectives", "criteria", "scores"}
 def _flatten(node, prefix: str, out: dict, origin: str) -> None:
     for key, value in node.items():
         name = f"{prefix}{key}"
+        if name in out:  # "damper.c0a" = 1 beside [damper] c0a = 2: not the last one silently
+            raise InputError(f"{origin}: {name}", "given twice (as a dotted name and in a table); "
+                                                  "expected each parameter once")
         if isinstance(value, dict):
             if "value" in value:
                 out[name] = value["value"]

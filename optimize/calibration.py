@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import csv
 import datetime as _dt
+import io
 import logging
 import math
 import time
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from seattune import __version__, _io
+from seattune import __version__, _input, _io
 from seattune.errors import InputError
 from seattune.optimize.space import DesignVariable, parse_design_variables
 from seattune.pulses.io import resolve_pulses
@@ -64,13 +64,8 @@ def load_calibration_study(path: str | Path) -> CalibrationStudy:
     from seattune.model.system import model_parameters
 
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read study file: {exc.strerror}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), f"not valid TOML: {exc}") from exc
-    study, targets = data.get("study", {}), data.get("targets", {})
+    data = _input.load_toml(path, "calibration study file")  # bounded, UTF-8, nesting checked
+    study, targets = _table(data, "study", f"{path}: study"), _table(data, "targets", f"{path}: targets")
     seat = study.get("seat", "passive")
     if seat != "passive":
         raise InputError(f"{path}: study.seat", f"{seat!r}: calibration targets are the passive seat's")
@@ -80,32 +75,107 @@ def load_calibration_study(path: str | Path) -> CalibrationStudy:
     declared = {p.name: p for p in model_parameters(seat)}
     variables = parse_design_variables(data.get("parameters", []), str(path), declared)
     weights = targets.get("weights", {c: 1.0 for c in TARGET_CRITERIA})
+    if not isinstance(weights, dict):
+        raise InputError(f"{path}: targets.weights", f"{weights!r}: expected a table criterion = weight")
     for k, v in weights.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
-            raise InputError(f"{path}: targets.weights.{k}", f"{v!r}: expected a number >= 0")
+        _finite(v, f"{path}: targets.weights.{k}", "a finite number >= 0 (the criterion's weight)")
     base = path.parent
-    release = targets.get("release", {})
+    release = _table(targets, "release", f"{path}: targets.release")
+    for key in ("table_a2", "tables_a3_a5"):
+        if not isinstance(targets.get(key, ""), str):
+            raise InputError(f"{path}: targets.{key}", f"{targets[key]!r}: expected a file path (relative to the study)")
     cv = data.get("cross_validation", {})
     fit = cv.get("fit_pulses")
     if fit is not None and (not isinstance(fit, list) or not all(isinstance(k, int) and 1 <= k <= 23 for k in fit)):
         raise InputError(f"{path}: cross_validation.fit_pulses", f"{fit!r}: expected a list of pulse numbers 1-23")
-    return CalibrationStudy(
+    target_ms = release.get("target_ms")
+    if target_ms is not None:  # its log is a residual: 0 or less has none
+        _finite(target_ms, f"{path}: targets.release.target_ms",
+                "a release time in ms > 0 (the seat-pan's release after T0, e.g. 50.0)", positive=True)
+    out = CalibrationStudy(
         path=path, name=study.get("name", path.stem), seat=seat,
-        max_evaluations=int(study.get("max_evaluations", 200)), method=method,
-        global_evaluations=int(study.get("global_evaluations", 0)), seed=int(study.get("seed", 0)),
-        n_jobs=int(study.get("n_jobs", 1)), pulses=str(study.get("pulses", "all")),
-        weights=dict(weights), displacement_weight=float(targets.get("displacement_weight", 1.0)),
+        max_evaluations=_count(study, "max_evaluations", 200, f"{path}: study", 1), method=method,
+        global_evaluations=_count(study, "global_evaluations", 0, f"{path}: study"),
+        seed=_count(study, "seed", 0, f"{path}: study"),
+        n_jobs=_count(study, "n_jobs", 1, f"{path}: study", 1), pulses=str(study.get("pulses", "all")),
+        weights=dict(weights),
+        displacement_weight=_finite(targets.get("displacement_weight", 1.0), f"{path}: targets.displacement_weight",
+                                    "a finite number >= 0"),
         table_a2=base / targets.get("table_a2", "reference/table_a2_passive.csv"),
         tables_a3_a5=base / targets.get("tables_a3_a5", "reference/tables_a3_a5_passive.toml"),
         variables=variables, release_pulse=str(release.get("pulse", "SN16")),
-        release_target_ms=release.get("target_ms"), release_weight=float(release.get("weight", 0.0)),
+        release_target_ms=None if target_ms is None else float(target_ms),
+        release_weight=_finite(release.get("weight", 0.0), f"{path}: targets.release.weight", "a finite number >= 0"),
         fit_pulses=tuple(fit) if fit is not None else None)
+    paper = read_table_a2(out.table_a2)  # checked now, not after the results folder is made
+    columns = next(iter(paper.values()))
+    unknown = [c for c in out.weights if c not in columns]
+    if unknown:
+        raise InputError(f"{path}: targets.weights.{unknown[0]}", f"{unknown[0]!r} is not a column of "
+                                                                 f"{out.table_a2}; expected one of {', '.join(columns)}")
+    _input.load_toml(out.tables_a3_a5, "Tables A3-A5 file")
+    return out
+
+
+def _table(data: Mapping, key: str, where: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise InputError(where, f"{value!r}: expected a table")
+    return value
+
+
+def _finite(value, where: str, expected: str, positive: bool = False) -> float:
+    """``value`` as a float: a finite number >= 0 (> 0 with ``positive``); NaN is refused, which
+    ``value < 0`` alone lets through."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0 or (positive and value == 0):
+        raise InputError(where, f"{value!r}: expected {expected}")
+    return float(value)
+
+
+def _count(table: Mapping, key: str, default: int, where: str, lowest: int = 0) -> int:
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < lowest:
+        raise InputError(f"{where}.{key}", f"{value!r}: expected an integer >= {lowest}")
+    return value
 
 
 def read_table_a2(path: Path) -> dict[str, dict[str, float]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        return {row["name"]: {k: float(v) for k, v in row.items() if k not in ("pulse", "name")}
-                for row in csv.DictReader(fh)}
+    """The paper's values per pulse name and criterion (columns pulse, name, then one per
+    criterion); every cell a finite number, errors naming the line and column."""
+    where = str(path)
+    reader = csv.DictReader(io.StringIO(_input.read_text(path, "Table A2 CSV file"), newline=""))
+    out: dict[str, dict[str, float]] = {}
+    try:
+        header = reader.fieldnames or []
+        if "name" not in header or len(header) < 3:
+            raise InputError(f"{where}:1", f"header {','.join(header)!r}: expected pulse,name and a column per "
+                                           "criterion (NIC,Nkm,...)")
+        for row in reader:
+            at = f"{where}:{reader.line_num}"
+            if None in row or None in row.values():
+                raise InputError(at, f"{len(row) - (None in row) + len(row.get(None) or [])} fields, expected "
+                                     f"{len(header)} (one per header column)")
+            values = {}
+            for k, v in row.items():
+                if k in ("pulse", "name"):
+                    continue
+                try:
+                    x = float(v)
+                except ValueError:
+                    raise InputError(f"{at}, column {k!r}", f"{v!r} is not a number; expected the paper's {k} "
+                                                            f"of pulse {row['name']}") from None
+                if not math.isfinite(x):
+                    raise InputError(f"{at}, column {k!r}", f"{v!r}: expected a finite number")
+                values[k] = x
+            if row["name"] in out:
+                raise InputError(at, f"pulse {row['name']!r} appears twice; expected one row per pulse")
+            out[row["name"]] = values
+    except csv.Error as exc:
+        raise InputError(f"{where}:{reader.line_num}", f"malformed CSV: {exc}") from None
+    if not out:
+        raise InputError(where, "no rows: expected one row per pulse")
+    return out
 
 
 class CalibrationProblem:
@@ -119,7 +189,7 @@ class CalibrationProblem:
         if pulse_numbers is not None:
             self.pulses = [p for p in self.pulses if p.number in pulse_numbers]
         self.paper = read_table_a2(study.table_a2)
-        self.groups = tomllib.loads(study.tables_a3_a5.read_text(encoding="utf-8"))
+        self.groups = _input.load_toml(study.tables_a3_a5, "Tables A3-A5 file")
         self.criteria = [c for c, w in study.weights.items() if w > 0]
         self.names = [p.name for p in self.pulses]
         missing = [n for n in self.names if n not in self.paper]

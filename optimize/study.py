@@ -113,6 +113,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+from seattune import _input
 from seattune.errors import InputError
 from seattune.model.seats import SEATS
 from seattune.optimize.space import DesignVariable, parse_design_variables
@@ -385,12 +386,10 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
     fault_text = None
     if isinstance(text, dict):
         text, fault_text = text.get("study", ""), text.get("faults")
-    try:
-        raw = path.read_bytes() if text is None else text.encode("utf-8")
-        data = tomllib.loads(raw.decode("utf-8-sig"))  # a byte-order mark is allowed, as in pulse files
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read study file: {exc.strerror}") from exc
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    raw = _input.read_bytes(path, "study file") if text is None else text.encode("utf-8")
+    try:  # a byte-order mark is allowed, as in pulse files; nesting bounded
+        data = _input.parse_toml(_input.decode(raw, str(path), "study file"), str(path))
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(str(path), f"not valid TOML: {exc}") from exc
     w = str(path)
     _unknown(data, {"study", "method", "budget", "pulses", "scoring", "objectives", "constraints", "fixed",
@@ -516,9 +515,9 @@ def _faults(data: Mapping, path: Path, w: str, seat: str, occupants: tuple[str, 
         if not file.is_file():
             raise InputError(f"{where}.file", f"{name!r}: no such file ({file})")
         try:
-            fault_text = file.read_bytes().decode("utf-8-sig")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"{where}.file", f"{name!r}: cannot read ({exc})") from None
+            fault_text = _input.read_text(file, "fault set file")
+        except InputError as exc:
+            raise InputError(f"{where}.file", f"{name!r}: {exc}") from None
     fault_set = load_fault_set(file, text=fault_text)
     names = _get(t, "scenarios", list, where, None)
     if names is not None:

@@ -16,12 +16,12 @@ import dataclasses
 import io
 import logging
 import math
-import tomllib
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from seattune import _input
 from seattune._io import write_csv
 from seattune.errors import InputError
 from seattune.pulses.library import (
@@ -51,16 +51,7 @@ class PulseResampledWarning(UserWarning):
 def _rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]:
     """Header, its line number and the data rows (line number, fields) of a CSV file."""
     where = str(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(where, "pulse file not found") from None
-    except IsADirectoryError:
-        raise InputError(where, "is a folder; expected a pulse CSV file") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(where, f"not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(where, f"cannot read pulse file: {exc.strerror}; expected a readable CSV file") from None
+    text = _input.read_text(path, "pulse CSV file")
     reader = csv.reader(io.StringIO(text, newline=""))
     header: list[str] | None = None
     header_line = 0
@@ -81,13 +72,23 @@ def _rows(path: Path) -> tuple[list[str], int, list[tuple[int, list[str]]]]:
 
 
 def _header_problem(header: list[str]) -> str:
+    """What is wrong with a header that is not one of :data:`COLUMNS`: only what applies of
+    missing, extra, repeated columns, both acceleration columns and the order."""
     known = ("time_s", "accel_m_s2", "accel_g")
     missing = [] if "time_s" in header else ["time_s"]
     if not {"accel_m_s2", "accel_g"} & set(header):
         missing.append("accel_m_s2 or accel_g")
     extra = [c for c in header if c not in known]
+    repeated = sorted({c for c in header if header.count(c) > 1})
+    parts = [f"missing column(s) {missing}"] if missing else []
+    parts += [f"extra column(s) {extra}"] if extra else []
+    parts += [f"repeated column(s) {repeated}"] if repeated else []
+    if {"accel_m_s2", "accel_g"} <= set(header):
+        parts.append("both accel_m_s2 and accel_g (one acceleration column only)")
+    if not parts:
+        parts.append("the columns are in the wrong order")
     return (
-        f"header {','.join(header)!r}: missing column(s) {missing}, extra column(s) {extra}; "
+        f"header {','.join(header)!r}: {'; '.join(parts)}; "
         "expected exactly the two columns time_s,accel_m_s2 or time_s,accel_g, in this order"
     )
 
@@ -197,14 +198,7 @@ _SET_KEYS = {"name", "file", "label"}
 
 def _read_set_toml(path: Path, rate_hz: float | None) -> list[Pulse]:
     where = str(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8-sig"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(where, f"not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(where, f"not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(where, f"cannot read pulse set file: {exc.strerror}; expected a readable TOML file") from None
+    doc = _input.load_toml(path, "pulse set file")
     entries = doc.get("pulse")
     if set(doc) - {"pulse"} or not isinstance(entries, list) or not entries:
         raise InputError(
@@ -233,7 +227,10 @@ def _read_set_toml(path: Path, rate_hz: float | None) -> list[Pulse]:
             if not isinstance(e["file"], str):
                 raise InputError(f"{at}.file", f"{e['file']!r} is not a path")
             file = path.parent / e["file"]
-            if not file.is_file():
+            if file.is_dir():
+                raise InputError(f"{at}.file", f"{e['file']!r} is a folder ({file}); expected a pulse CSV file "
+                                               "(a folder of pulses is a set of its own: give it as --pulses)")
+            if not file.exists():
                 raise InputError(f"{at}.file", f"{e['file']!r} not found (looked for {file})")
             p = read_pulse_csv(file, rate_hz)
         pulses.append(dataclasses.replace(p, name=label.strip()) if label else p)
@@ -286,7 +283,7 @@ def resolve_pulses(spec: str, rate_hz: float | None = None) -> list[Pulse]:
         return library_pulses(DEFAULT_RATE_HZ if rate_hz is None else rate_hz)
     if path.is_dir() or (path.is_file() and path.suffix.lower() == ".toml"):
         return read_pulse_set(path, rate_hz)
-    if path.is_file():
+    if path.exists():  # a file, or a device or FIFO the reader refuses by name
         return [read_pulse_csv(path, rate_hz)]
     if path.suffix.lower() in (".csv", ".toml") or "/" in text or "\\" in text:
         raise InputError(text, "pulse file or folder not found")

@@ -22,9 +22,9 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
-from pathlib import Path
 from typing import Any, Mapping
 
+from seattune import _input
 from seattune.criteria.backend import EXACT
 from seattune.errors import InputError
 from seattune.scoring import rules
@@ -154,10 +154,7 @@ def available_protocols() -> list[str]:
 def _resolve(name_or_path: str | os.PathLike) -> tuple[str, bytes]:
     text = os.fspath(name_or_path)
     if isinstance(name_or_path, os.PathLike) or text.endswith(".toml") or os.sep in text or "/" in text:
-        try:
-            return text, Path(text).read_bytes()
-        except OSError as exc:
-            raise InputError(text, f"cannot read the protocol file ({exc.strerror})") from None
+        return text, _input.read_bytes(text, "protocol file")  # bounded: a device or FIFO refused by name
     names = available_protocols()
     if text not in names:
         raise InputError("protocol", f"{text!r} is not a packaged protocol; expected one of "
@@ -240,8 +237,8 @@ def load_protocol(name_or_path: str | os.PathLike) -> Protocol:
     """Read a protocol: a packaged name (``"kaya2024"``) or a path to a TOML file."""
     where, data = _resolve(name_or_path)
     try:
-        doc = tomllib.loads(data.decode("utf-8-sig"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        doc = _input.parse_toml(_input.decode(data, where, "protocol file"), where)
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(where, f"invalid TOML: {exc}") from None
     meta = _table(doc.get("protocol"), f"{where}: [protocol]")
     _unknown(meta, {"name", "title", "source"}, f"{where}: protocol")

@@ -4,6 +4,13 @@ Each writer writes to a temporary file in the destination's folder, flushes and 
 renames it over the destination (``os.replace`` is atomic on POSIX and Windows) and fsyncs the
 folder, so the rename itself survives a power cut. The file gets the mode a plain ``open`` would
 give it (0666 less the umask), not ``mkstemp``'s private 0600.
+
+Output paths (:func:`output_target`): a path that exists and is not a regular file (a folder, a
+device such as ``/dev/null``, a FIFO, a socket) is refused before anything is written: renaming
+over it would replace the device or pipe with a plain file. A symbolic link is written through,
+as a plain ``open`` would: its target is replaced atomically (the temporary file lies in the
+target's folder) and the link stays; a link to something other than a regular file is refused
+like that thing. A folder that is a link to a folder is an ordinary folder.
 """
 
 from __future__ import annotations
@@ -14,16 +21,42 @@ import io
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
+from seattune._input import file_kind
+from seattune.errors import InputError
+
+
+def output_target(path: str | os.PathLike) -> Path:
+    """The file an output to ``path`` replaces: ``path`` itself, or the file a symbolic link
+    ``path`` points to (a dangling link: the file it names). An InputError naming ``path`` where
+    that exists and is not a regular file (a folder, a device, a FIFO, a socket)."""
+    path = Path(path)
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return target
+    except OSError as exc:
+        raise InputError(str(path), f"cannot write the output: {exc.strerror}") from None
+    if not stat.S_ISREG(mode):
+        via = f" (the link's target {target})" if target != path else ""
+        raise InputError(str(path), f"is {file_kind(mode)}{via}; expected a regular file or a new path to "
+                                    "write the output to")
+    return target
+
 
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs: Any) -> Iterator[io.IOBase]:
-    """Open a temporary file beside ``path``; on success rename it to ``path``, else delete it."""
+    """Open a temporary file beside ``path``; on success rename it to ``path``, else delete it.
+    ``path`` is refused or followed as :func:`output_target` says, before anything is written."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.is_symlink():
+        path.parent.mkdir(parents=True, exist_ok=True)
+    path = output_target(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())

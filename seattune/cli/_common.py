@@ -9,6 +9,7 @@ import click
 
 from seattune.model.seats import SEATS, seat_kind
 
+from seattune._io import output_target
 from seattune.errors import InputError
 
 class FiniteFloat(click.FloatRange):
@@ -50,6 +51,18 @@ def check_storage(ctx, param, value: str | None) -> str | None:
         where = "" if path.parent.is_dir() else f" (the folder {str(path.parent)!r} does not exist either)"
         raise click.BadParameter(f"{value!r}: no such journal file{where}; expected the storage of a study "
                                  "run with `seattune tune`", param=param)
+    return value
+
+
+def check_output_file(ctx, param, value):
+    """An output-file option's callback: a path that exists and is not a regular file (a device
+    such as /dev/null, a FIFO, a folder), or a link to one, is refused at once, before any
+    simulation runs (the writer refuses it too: seattune._io.output_target)."""
+    if value is not None:
+        try:
+            output_target(value)
+        except InputError as exc:
+            raise click.BadParameter(f"{str(value)!r} {exc.problem}", param=param) from None
     return value
 
 

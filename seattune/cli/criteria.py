@@ -11,7 +11,7 @@ from typing import Any
 import click
 
 from seattune._io import json_safe, write_json
-from seattune.cli._common import NON_NEGATIVE
+from seattune.cli._common import NON_NEGATIVE, check_output_file
 from seattune.criteria import compute_criteria, read_timeseries_csv
 from seattune.criteria.whiplash import CONTACT_THRESHOLD_N
 from seattune.errors import InputError
@@ -29,7 +29,7 @@ from seattune.scoring import load_protocol, percent_of_capping, score
 @click.option("--oc-lever", "oc_lever_m", type=click.FloatRange(0.0, 0.1), default=None,
               help="ISO-MME only: upper-neck load cell to occipital condyle lever in m "
                    "(default by dummy type: BioRID 0.01778).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+@click.option("-o", "--output", callback=check_output_file, type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON to this file.")
 def criteria(timeseries: str, limit_set: str | None, protocol: str, contact_threshold: float,
              oc_lever_m: float | None, output: str | None) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, read_params
+from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, check_output_file, read_params
 from seattune.model.seats import SEATS
 
 
@@ -47,7 +47,7 @@ def variant_label(seat: str, controller: str | None) -> str:
 @click.option("--pulses", "pulse_spec", default="all", show_default=True,
               help="'all', names/numbers (SN16,TR24), a pulse CSV, a folder or a TOML pulse set.")
 @PARAMS
-@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", required=True, callback=check_output_file, type=click.Path(dir_okay=False, path_type=Path),
               help="CSV file: one row per pulse (and seat).")
 @click.option("--compare", is_flag=True,
               help="Evaluate several (seat, controller) pairs (--variants; default both seats, the semiactive one "

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from seattune.cli._common import check_output_file
 from seattune.cli.tune import RESULTS, STORAGE
 
 log = logging.getLogger(__name__)
@@ -17,7 +18,7 @@ log = logging.getLogger(__name__)
 @click.option("--trial", "which", default="best", show_default=True,
               help="'best' (best feasible, single objective), a trial number, or 'pareto' (every "
                    "feasible non-dominated trial: FILE_<number>.toml).")
-@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", required=True, callback=check_output_file, type=click.Path(dir_okay=False, path_type=Path),
               help="Parameter file to write: .toml or .json (the format follows the name), readable by "
                    "simulate/evaluate --params.")
 @STORAGE

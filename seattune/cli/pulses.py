@@ -10,6 +10,7 @@ from pathlib import Path
 
 import click
 
+from seattune.cli._common import check_output_file
 from seattune.errors import InputError
 from seattune.pulses import Pulse, pulse_metrics, resolve_pulses, write_pulse_csv
 from seattune.pulses.library import G, check_rate
@@ -111,7 +112,7 @@ def _figure(selected: list[Pulse]):
 
 
 @pulses.command("plot")
-@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", required=True, callback=check_output_file, type=click.Path(dir_okay=False, path_type=Path),
               help="Image file to write (format from the suffix: .png, .pdf, .svg).")
 @_rate_option
 @_spec_option
