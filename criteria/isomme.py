@@ -26,14 +26,15 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from seattune import _io
-from seattune.criteria.schema import REQUIRED_CHANNELS, TimeSeries, UNIFORM_RTOL
+from seattune import _input, _io
+from seattune.criteria.schema import REQUIRED_CHANNELS, TimeSeries, UNIFORM_RTOL, check_physical
 from seattune.errors import InputError
 
 #: Upper-neck load cell to occipital condyle lever (m) per dummy type (code positions 11-12).
@@ -104,10 +105,7 @@ def find_mme(path: str | os.PathLike) -> Path | None:
 
 def read_channel(path: Path) -> IsoChannel:
     """Parse one channel file (header lines ``Key :value``, then one number per line)."""
-    try:
-        lines = path.read_text(encoding="latin-1").splitlines()
-    except OSError as exc:
-        raise InputError(str(path), f"cannot read the channel file ({exc.strerror})") from None
+    lines = _input.read_bytes(path, "channel file").decode("latin-1").splitlines()  # bounded
     header: dict[str, str] = {}
     start = len(lines)
     for i, line in enumerate(lines):
@@ -159,7 +157,32 @@ def _pick(channels: list[IsoChannel], name: str) -> IsoChannel | None:
     hits = [c for c in channels if pattern.fullmatch(c.code[2:15])]
     if not hits:
         return None
-    return min(hits, key=lambda c: (_FILTER_RANK.get(c.code[15], 9), c.code))
+    best = min(hits, key=lambda c: (_FILTER_RANK.get(c.code[15], 9), c.code))
+    same = [c.path.name for c in hits if c.code == best.code]
+    if len(same) > 1:  # which one is meant is not for the file names to decide
+        raise InputError(str(best.path.parent), f"channel code {best.code} ({name}) in {len(same)} files "
+                                                f"({', '.join(same)}): expected each channel code once")
+    return best
+
+
+class ChannelCountWarning(UserWarning):
+    """A header file's ``Number of channels`` disagrees with the channel files found."""
+
+
+def _declared_count(path: Path, channels: int, folder: Path) -> None:
+    """Warn where the ``Number of channels`` of a header file (``.mme``, ``.chn``) is not the
+    number of channel files found: a file lost or added by hand. A warning, not an error: each
+    channel file describes itself (code, unit, time axis) and a missing mapped channel is an
+    error of its own, so what is read stays right; the disagreement is for the user to see."""
+    for line in _input.read_bytes(path, "ISO-MME header file").decode("latin-1").splitlines():
+        m = _HEADER.fullmatch(line)
+        if m and m.group(1).strip() == "Number of channels":
+            raw = m.group(2).strip()
+            if not raw.isdigit() or int(raw) != channels:
+                warnings.warn(f"{path}: 'Number of channels' {raw!r}, but {channels} channel file(s) in {folder}: "
+                              "a channel file is missing or one was added; check the test", ChannelCountWarning,
+                              stacklevel=3)
+            return
 
 
 def _si(ch: IsoChannel) -> np.ndarray:
@@ -193,6 +216,8 @@ def read_isomme(path: str | os.PathLike, *, oc_lever_m: float | None = None) -> 
         raise InputError(str(mme), "missing channel(s): " + "; ".join(
             f"{n} (ISO code ??{CODE_MAP[n]}?)" for n in missing) + f"; found {len(channels)} channel(s): "
             + ", ".join(c.code for c in channels[:12]))
+    for header in [mme, *(p for p in folder.iterdir() if p.suffix.lower() == ".chn" and p.is_file())]:
+        _declared_count(header, len(channels), folder)
     found = {n: c for n, c in picked.items() if c is not None}
     ref = found["head_ax_m_s2"]
     for name, ch in found.items():
@@ -203,6 +228,7 @@ def read_isomme(path: str | os.PathLike, *, oc_lever_m: float | None = None) -> 
                                            f"({ref.data.size} every {ref.dt!r} s from {ref.t0!r} s)")
     out = {"time_s": ref.time}
     out.update({name: _si(ch) for name, ch in found.items()})
+    check_physical(out, lambda name, i: f"{found[name].path}: sample {i} (channel {found[name].code})")
     out["hr_force_n"] = np.abs(out["hr_force_n"])
     my = found["upper_neck_my_nm"]
     if oc_lever_m is None:

@@ -326,11 +326,51 @@ POSTURE, CONTACTS = _m50_view()
 the occupant of its options (``ModelOptions(occupant=...)``), not these."""
 
 
+_ADULTS = "adult occupants of 35-150 kg (f05 49 kg, m95 101 kg)"
+MASS_RANGES: Mapping[str, tuple[float, float, str]] = MappingProxyType({
+    "pelvis": (15.0, 70.0, f"de Leva 1996 lower trunk + thighs + half the shanks and feet, 0.45 of the body mass, "
+                           f"of {_ADULTS}: 16-68 kg (f05 22.1, m50 33.2, m95 45.7 kg)"),
+    "lumbar": (5.0, 25.0, f"de Leva 1996 middle trunk, 0.163 of the body mass, of {_ADULTS}: 5.7-24.5 kg "
+                          "(f05 8.0, m50 12.0, m95 16.5 kg)"),
+    "thorax": (8.0, 40.0, f"de Leva 1996 upper trunk + arms, 0.258 of the body mass, of {_ADULTS}: 9.0-38.8 kg "
+                          "(f05 12.7, m50 19.0, m95 26.2 kg)"),
+    "vertebra": (0.04, 0.3, "one of 7 cervical levels of a neck of 0.3-2.1 kg (de Leva head+neck minus head; "
+                            "f05 0.076, m50 0.114, m95 0.157 kg a level)"),
+    "head": (2.0, 7.0, "adult heads 3.66-5.76 kg (Beier et al. 1980), widened to the scaled f05 (2.87 kg) and "
+                       "m95 (5.92 kg) with margin; a head of grams or tens of kg is no occupant"),
+})
+"""Admissible mass of each segment (kg, inclusive) and why: what a real seated adult, from a
+small female to a large male, can have (domain notes: de Leva 1996, Beier et al. 1980). A
+vertebra (C7..C1) has the ``vertebra`` range."""
+
+INERTIA_RANGES: Mapping[str, tuple[float, float, str]] = MappingProxyType({
+    "pelvis": (0.2, 3.0, "pelvis + thighs about the lumped CoG (f05 0.44, m50 0.90, m95 1.43 kg*m^2), "
+                         "x0.45 to x2 for body mass and build"),
+    "lumbar": (0.02, 0.4, "middle trunk, de Leva radius of gyration (f05 0.049, m50 0.10, m95 0.16 kg*m^2), "
+                          "x0.4 to x2.5"),
+    "thorax": (0.06, 1.0, "upper trunk + arms (f05 0.14, m50 0.28, m95 0.44 kg*m^2), x0.4 to x2.2"),
+    "vertebra": (1e-6, 5e-3, "a cervical level with soft tissue, 1e-4-1e-3 kg*m^2 (de Jager 1996 order of "
+                             "magnitude); the lower end is left open to 1e-6 (the level's share of soft tissue "
+                             "is a modelling choice, not a measurement), the upper end is a level of 0.3 kg "
+                             "with a 0.13 m radius of gyration, more than any real one"),
+    "head": (0.005, 0.06, "adult heads 0.0167-0.0298 kg*m^2 (Beier et al. 1980), widened to the scaled f05 "
+                          "(0.011) and m95 (0.035 kg*m^2) with margin"),
+})
+"""Admissible sagittal moment of inertia of each segment about its CoG (kg*m^2) and why."""
+
+
+def _ranged(kind: str, segment: str, value: float, source: str, ranges: Mapping) -> Parameter:
+    lo, hi, why = ranges["vertebra" if segment in VERTEBRAE else segment]
+    unit = "kg" if kind == "mass" else "kg*m^2"
+    return Parameter(f"occupant.{segment}.{kind}", value, unit, f"{source}; admissible {lo:g}-{hi:g} {unit}: {why}",
+                     lo, hi)
+
+
 def parameters(occ: Occupant) -> tuple[Parameter, ...]:
     """The occupant's parameters, with ``occ``'s masses, inertias and joint laws as defaults (the
-    names, units and ranges are every occupant's)."""
-    out = [*(Parameter(f"occupant.{s}.mass", m, "kg", src, 0.01, 100.0) for s, (m, src) in occ.masses.items()),
-           *(Parameter(f"occupant.{s}.inertia", i, "kg*m^2", src, 1e-6, 10.0) for s, (i, src) in occ.inertias.items())]
+    names, units and ranges are every occupant's: :data:`MASS_RANGES`, :data:`INERTIA_RANGES`)."""
+    out = [*(_ranged("mass", s, m, src, MASS_RANGES) for s, (m, src) in occ.masses.items()),
+           *(_ranged("inertia", s, i, src, INERTIA_RANGES) for s, (i, src) in occ.inertias.items())]
     for j in JOINTS:
         neck = j in NECK_JOINTS
         k, k3, c = occ.joints[j]

@@ -42,8 +42,10 @@ _CAL = "unknown in the paper (its Figure 2 is not available); calibrated to Tabl
 
 PARAMETERS: tuple[Parameter, ...] = (
     # masses (Table 3: M_seat = 15 kg in total)
-    Parameter("seat.seatpan.mass", 9.0, "kg", "share of M_seat = 15 kg (Table 3): pan, rails, cushion", 0.1, 100),
-    Parameter("seat.seatback.mass", 6.0, "kg", "share of M_seat = 15 kg (Table 3): back frame and head restraint", 0.1, 100),
+    Parameter("seat.seatpan.mass", 9.0, "kg", "share of M_seat = 15 kg (Table 3): pan, rails, cushion; admissible "
+              "2-40 kg: the moving part of a front seat, light racing shell to a heavy power seat", 2.0, 40.0),
+    Parameter("seat.seatback.mass", 6.0, "kg", "share of M_seat = 15 kg (Table 3): back frame and head restraint; "
+              "admissible 1-30 kg: a bare frame to a frame with motors, airbag and massage unit", 1.0, 30.0),
     Parameter("seat.seatback.cog", 0.35, "m", "seatback CoG distance from the pivot along the back", 0.0, 1.0),
     Parameter("seat.seatback.height", 0.62, "m", "recliner pivot to the seatback top edge along the back (the edge whose displacement Tables A3-A5 give); front seatback frames are 0.55-0.80 m; calibrated to Tables A3-A5", 0.5, 0.85, calibrated=True),
     Parameter("seat.seatback.inertia", 0.35, "kg*m^2", "seatback inertia about its CoG (0.8 m frame)", 1e-3, 10),

@@ -46,18 +46,18 @@ def criteria(timeseries: str, limit_set: str | None, protocol: str, contact_thre
     """
     from seattune.criteria.isomme import find_mme, read_isomme
 
-    if find_mme(timeseries) is not None:
-        ts = read_isomme(timeseries, oc_lever_m=oc_lever_m)
-    else:
-        if oc_lever_m is not None:
-            raise InputError("--oc-lever", f"{oc_lever_m} m given for {timeseries}, which is not an ISO-MME "
-                                           "test: the lever applies to ISO-MME upper-neck load cells only")
-        if Path(timeseries).is_dir():
-            raise InputError(timeseries, "a folder without a .mme file: expected a time-series CSV or "
-                                         "an ISO-MME test")
-        ts = read_timeseries_csv(timeseries)
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught:  # the reader's warnings too (ISO-MME channel count)
         warnings.simplefilter("always")
+        if find_mme(timeseries) is not None:
+            ts = read_isomme(timeseries, oc_lever_m=oc_lever_m)
+        else:
+            if oc_lever_m is not None:
+                raise InputError("--oc-lever", f"{oc_lever_m} m given for {timeseries}, which is not an ISO-MME "
+                                               "test: the lever applies to ISO-MME upper-neck load cells only")
+            if Path(timeseries).is_dir():
+                raise InputError(timeseries, "a folder without a .mme file: expected a time-series CSV or "
+                                             "an ISO-MME test")
+            ts = read_timeseries_csv(timeseries)
         crit = compute_criteria(ts, contact_threshold_n=contact_threshold,
                                 windows=load_protocol(protocol).criterion_windows).as_dict()
     result: dict[str, Any] = {"file": timeseries, "criteria": crit,

@@ -83,6 +83,10 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
                                      param_hint="--variants")
         if occupant not in (None, "m50"):
             raise click.BadParameter("fault scenarios run the calibrated m50 occupant only", param_hint="--occupant")
+        if not SEATS[seat].controlled:  # it has no sensor, controller or MR damper: every scenario would be nominal
+            raise click.BadParameter(f"--seat {seat}: fault scenarios act on the sensors, controller and MR damper "
+                                     "of a semiactive seat, which this seat has not; expected --seat semiactive",
+                                     param_hint="--faults")
         from seattune.cli._faults import evaluate_faults
 
         load_protocol(protocol)
