@@ -40,10 +40,12 @@ def file_kind(mode: int) -> str:
     return "not a regular file"
 
 
-def read_bytes(path: str | os.PathLike, what: str = "input file", limit: int = MAX_INPUT_BYTES) -> bytes:
-    """The bytes of the regular file ``path``, at most ``limit`` of them; an InputError naming the
-    file for a missing or unreadable file, anything that is not a regular file, or a larger one."""
+def read_bytes(path: str | os.PathLike, what: str = "input file", limit: int | None = None) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them (default
+    :data:`MAX_INPUT_BYTES`); an InputError naming the file for a missing or unreadable file,
+    anything that is not a regular file, or a larger one."""
     where = str(path)
+    limit = MAX_INPUT_BYTES if limit is None else limit
     try:
         st = os.stat(path)  # never open a FIFO or a device: opening or reading one can block forever
     except FileNotFoundError:
