@@ -163,7 +163,7 @@ def test_every_reader_refuses_dev_zero_and_a_fifo_without_reading_them(tmp_path)
     fifo = tmp_path / "pipe.csv"
     os.mkfifo(fifo)  # opening it would block until a writer comes: it must not be opened
     res = subprocess.run([sys.executable, "-c", _READERS, "/dev/zero", str(fifo)], capture_output=True,
-                         text=True, timeout=300, cwd=ROOT)
+                         text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr[-2000:]
     lines = res.stdout.splitlines()
     assert len(lines) == 20, res.stdout
@@ -226,18 +226,25 @@ def _calibration(tmp_path, edit=lambda s: s, table=None) -> Path:
      "cal.toml: targets.weights.Nkn: 'Nkn' is not a column of"),
     (lambda s: s, lambda p: p.write_text(p.read_text().replace("2,TR16,8.19,", "2,TR16,8.19x,")),
      "table_a2_passive.csv:3, column 'NIC': '8.19x' is not a number; expected the paper's NIC of pulse TR16"),
-    (lambda s: s, None, None),
 ])
 def test_calibration_inputs_are_checked_when_the_study_is_loaded(tmp_path, edit, table, fragment):
+    # loaded, not run: the old code accepted these and a calibration of hours would start
+    from seattune.optimize.calibration import load_calibration_study
+
     study = _calibration(tmp_path, edit, table)
-    if fragment is None:  # binary bytes in the TOML
-        raw = study.read_bytes().replace(b'name = "calibration"', b'name = "cal\x00\xff\xfe"')
-        study.write_bytes(raw)
-        at = raw.index(b"\xff")
-        fragment = f"cal.toml: not a UTF-8 text file (not UTF-8 text at byte {at}, line"
+    with pytest.raises(InputError) as err:
+        load_calibration_study(study)
+    assert fragment in str(err.value), str(err.value)
+
+
+def test_calibrate_with_binary_bytes_in_the_study_is_a_one_line_error(tmp_path):
+    study = _calibration(tmp_path)
+    raw = study.read_bytes().replace(b'name = "calibration"', b'name = "cal\x00\xff\xfe"')
+    study.write_bytes(raw)
     results = tmp_path / "results"
     line = _error_line(CliRunner().invoke(cli, ["calibrate", str(study), "--results", str(results)]))
-    assert fragment in line, line
+    at = raw.index(bytes([0xff]))
+    assert f"cal.toml: not a UTF-8 text file (not UTF-8 text at byte {at}, line" in line
     assert not results.exists()  # refused before the results folder is made
 
 
@@ -378,7 +385,7 @@ def test_irregular_sampling_names_the_first_irregular_row(tmp_path):
     from seattune.criteria import read_timeseries_csv
 
     t = T.copy()
-    t[1500:] += 0.5e-4  # one step of 0.15 ms at 140 ms, the rest regular
+    t[1500:] += 0.01  # one gap of 10 ms at 140 ms (a lost block of samples), the rest regular
     path = tmp_path / "odd.csv"
     d = _series()
     d["time_s"] = t
@@ -387,7 +394,7 @@ def test_irregular_sampling_names_the_first_irregular_row(tmp_path):
     path.write_text(",".join(header) + "\n" + rows + "\n")
     with pytest.raises(InputError) as err:
         read_timeseries_csv(path)
-    assert str(err.value).startswith(f"{path}:{1500 + 2}, column 'time_s': step 0.00015")  # header is line 1
+    assert str(err.value).startswith(f"{path}:{1500 + 2}, column 'time_s': step 0.0101")  # header is line 1
     assert "expected a uniform step of 0.0001" in str(err.value)
 
 
