@@ -44,6 +44,7 @@ DEFAULT_STUDY = Path(__file__).resolve().parents[1] / "studies" / "semiactive_co
 def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path, n_jobs: int) -> dict:
     import optuna
 
+    from seattune import _input
     from seattune.optimize._runner import run_study
     from seattune.optimize.gradient import run_gradient
     from seattune.optimize.study import load_study
@@ -56,8 +57,8 @@ def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path,
         f.unlink()
     url = str(journal)
     # a study file of the method's own (the worker processes load the study from its file)
-    text = Path(study_file).read_text(encoding="utf-8-sig")
-    base = load_study(study_file)
+    base = load_study(study_file)  # checked (and bounded) before its text is copied
+    text = _input.read_text(study_file, "study file")
     text = re.sub(r'(?m)^name = "' + re.escape(base.name) + '"', f'name = "bench-{method}-{seed}"', text, count=1)
     text = re.sub(r"(?m)^seed = \d+", f"seed = {seed}", text, count=1)
     text = re.sub(r"(?m)^n_trials = \d+", "n_trials = 1000000", text, count=1)
