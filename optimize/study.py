@@ -295,7 +295,7 @@ def _protocol(data: Mapping, path: Path, w: str) -> str:
             raise InputError(f"{w}: scoring.protocol", f"{name!r}: expected a packaged protocol "
                                                        f"({', '.join(available_protocols())}) or a .toml file")
         file = Path(name) if Path(name).is_absolute() else path.parent / name
-        if not file.is_file():
+        if not file.exists():  # a folder, device or FIFO is refused by name by the reader
             raise InputError(f"{w}: scoring.protocol", f"{name!r}: no such file ({file})")
         name = str(file.resolve())
     load_protocol(name)
@@ -512,7 +512,7 @@ def _faults(data: Mapping, path: Path, w: str, seat: str, occupants: tuple[str, 
         raise InputError(f"{where}.file", "'': expected a fault set file (.toml)")
     file = Path(name) if Path(name).is_absolute() else path.parent / name
     if fault_text is None:
-        if not file.is_file():
+        if not file.exists():  # a folder, device or FIFO is refused by name by the reader
             raise InputError(f"{where}.file", f"{name!r}: no such file ({file})")
         try:
             fault_text = _input.read_text(file, "fault set file")
