@@ -12,7 +12,7 @@ import click
 import numpy as np
 
 from seattune._io import json_safe, write_json
-from seattune.cli._common import NON_NEGATIVE
+from seattune.cli._common import NON_NEGATIVE, check_output_file
 from seattune.criteria import compute_criteria, read_timeseries_csv
 from seattune.criteria.schema import TimeSeries
 from seattune.criteria.whiplash import CONTACT_THRESHOLD_N, WINDOW_CHOICES, chosen_windows
@@ -35,7 +35,7 @@ from seattune.scoring import load_protocol, percent_of_capping, score
               show_default=True, help="Evaluation windows: the protocol's (neck loads and T1 up to "
                                       "T-HRC(end)), or 'record': those over the whole record (NIC, Nkm, vr "
                                       "keep theirs; docs/criteria.md).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+@click.option("-o", "--output", callback=check_output_file, type=click.Path(dir_okay=False), default=None,
               help="Also write the JSON to this file.")
 def criteria(timeseries: str, limit_set: str | None, protocol: str, contact_threshold: float,
              oc_lever_m: float | None, windows_choice: str, output: str | None) -> None:
@@ -55,19 +55,19 @@ def criteria(timeseries: str, limit_set: str | None, protocol: str, contact_thre
     """
     from seattune.criteria.isomme import LOAD_CELL_MY, OC_LEVER_M, find_mme, read_isomme
 
-    if find_mme(timeseries) is not None:
-        ts = read_isomme(timeseries, oc_lever_m=oc_lever_m)
-    else:
-        if oc_lever_m is not None:
-            raise InputError("--oc-lever", f"{oc_lever_m} m given for {timeseries}, which is not an ISO-MME "
-                                           "test: the lever applies to ISO-MME upper-neck load cells only")
-        if Path(timeseries).is_dir():
-            raise InputError(timeseries, "a folder without a .mme file: expected a time-series CSV or "
-                                         "an ISO-MME test")
-        ts = read_timeseries_csv(timeseries)
     windows = chosen_windows(windows_choice, load_protocol(protocol).criterion_windows)
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught:  # the reader's warnings too (ISO-MME channel count)
         warnings.simplefilter("always")
+        if find_mme(timeseries) is not None:
+            ts = read_isomme(timeseries, oc_lever_m=oc_lever_m)
+        else:
+            if oc_lever_m is not None:
+                raise InputError("--oc-lever", f"{oc_lever_m} m given for {timeseries}, which is not an ISO-MME "
+                                               "test: the lever applies to ISO-MME upper-neck load cells only")
+            if Path(timeseries).is_dir():
+                raise InputError(timeseries, "a folder without a .mme file: expected a time-series CSV or "
+                                             "an ISO-MME test")
+            ts = read_timeseries_csv(timeseries)
         crit = compute_criteria(ts, contact_threshold_n=contact_threshold, windows=windows).as_dict()
     if LOAD_CELL_MY in ts:  # ISO-MME: the load cell's own channel
         load_cell, how = np.asarray(ts[LOAD_CELL_MY]), f"the load cell channel of {timeseries}"

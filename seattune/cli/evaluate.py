@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, read_params
+from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, check_output_file, read_params
 from seattune.model.seats import SEATS
 
 
@@ -47,7 +47,7 @@ def variant_label(seat: str, controller: str | None) -> str:
 @click.option("--pulses", "pulse_spec", default="all", show_default=True,
               help="'all', names/numbers (SN16,TR24), a pulse CSV, a folder or a TOML pulse set.")
 @PARAMS
-@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+@click.option("--out", "out_file", required=True, callback=check_output_file, type=click.Path(dir_okay=False, path_type=Path),
               help="CSV file: one row per pulse (and seat).")
 @click.option("--compare", is_flag=True,
               help="Evaluate several (seat, controller) pairs (--variants; default both seats, the semiactive one "
@@ -83,6 +83,10 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
                                      param_hint="--variants")
         if occupant not in (None, "m50"):
             raise click.BadParameter("fault scenarios run the calibrated m50 occupant only", param_hint="--occupant")
+        if not SEATS[seat].controlled:  # it has no sensor, controller or MR damper: every scenario would be nominal
+            raise click.BadParameter(f"--seat {seat}: fault scenarios act on the sensors, controller and MR damper "
+                                     "of a semiactive seat, which this seat has not; expected --seat semiactive",
+                                     param_hint="--faults")
         from seattune.cli._faults import evaluate_faults
 
         load_protocol(protocol)
