@@ -18,6 +18,7 @@ sample where the seat-pan slides rearward relative to the floor (relative speed 
 from __future__ import annotations
 
 import os
+import textwrap
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -59,37 +60,189 @@ def stroke_window(ts) -> np.ndarray:
 
 
 def posture_instants(ts) -> dict[str, float]:
-    """The five instants of the paper's Figures 15-16 (s), from the time series, in time order."""
+    """The five instants of the paper's Figures 15-16 (s), from the time series, in time order.
+
+    Head-restraint contact as the criteria define it (:func:`seattune.criteria.whiplash.contact_window`):
+    its first sample (HrCt), the sample of the peak head-restraint force, and the first sample
+    after the contact period holding that peak (the head leaves the restraint)."""
+    from seattune.criteria.whiplash import contact_window
+
     t = ts["time_s"]
     hr = ts["hr_force_n"]
-    contact = np.flatnonzero(hr > 1.0)
+    contact = contact_window(t, hr)
     out = {"impact onset": 0.0}
-    if contact.size:
-        first = contact[0]
-        gaps = np.flatnonzero(np.diff(contact) > 1)
-        last = contact[gaps[0]] if gaps.size else contact[-1]
-        out["first head-restraint contact"] = float(t[first])
-        out["maximum head-restraint deformation"] = float(t[first + np.argmax(hr[first:last + 1])])
+    if contact is not None:
+        first, last = contact
+        out["head-restraint contact (HrCt)"] = float(t[first])
+        out["peak head-restraint force"] = float(t[first + np.argmax(hr[first:last + 1])])
         out["head leaves head restraint"] = float(t[min(last + 1, t.size - 1)])
     out["maximum seatback rotation"] = float(t[np.argmax(ts["seatback_rot_deg"])])
     return dict(sorted(out.items(), key=lambda kv: kv[1]))
 
 
+#: The two stick points (``SeatModel.points`` columns) that carry each segment with contacts:
+#: a segment is rigid, so its contact circles move with these two points.
+_SEGMENT_POINTS = {"pelvis": (0, 1), "lumbar": (1, 2), "thorax": (2, 3), "head": (4, 5)}
+_STICK_NAMES = ("H", "L5S1", "T12L1", "T1", "OC", "head_cog")
+SEATPAN_LENGTH_M = 0.50
+"""Drawn length of the seat-pan cushion surface (the model's is a line)."""
+HEAD_RESTRAINT_HEIGHT_M = 0.23
+"""Drawn height of the head restraint, centred on the head at T0 (the model's restraint is a line
+parallel to the seatback; this is only how much of it the figure shows)."""
+
+
+def posture_geometry(P: np.ndarray, occupant: str = "m50",
+                     parameters: Mapping[str, float] | None = None) -> dict:
+    """What the posture figure draws at one instant, in the car frame (cm), where the model has it.
+
+    ``P``: 2 x 9 points (m) of ``SeatModel.points``. The occupant's outline is its contact
+    circles (:attr:`seattune.model.occupant.Occupant.contacts`: the body surface the seat
+    pushes on), each moved rigidly with its segment's two stick points; the spine (the stick
+    figure) runs along the joints, about 10 cm in front of the back surface. The seatback is
+    drawn at its foam surface (``seat.seatback.offset`` along the seatback normal), the head
+    restraint's front face at the model's offset (the head-back circle's design distance from the
+    seatback line less its radius and ``seat.headrest.gap``, model/system.py ``_surface``).
+    ``parameters``: model parameter values by name (defaults for those missing).
+
+    Returns ``stick`` (2 x 6), ``circles`` {contact: (centre (2,), radius)}, ``seatback`` and
+    ``head_restraint_face`` (2 x 2 segments: bottom, top), ``head_restraint`` (4 x 2 outline)
+    and ``seatpan`` (2 x 2: the cushion surface the buttock and thigh circles touch, from the
+    point nearest the pivot, :data:`SEATPAN_LENGTH_M` forward).
+    """
+    from seattune.model import occupant as occ_mod, seat as seat_mod
+
+    P = np.asarray(P, dtype=float)
+    occ = occ_mod.load_occupant(occupant)
+    par = dict(parameters) if parameters is not None else {}
+    if not {"seat.headrest.gap", "seat.seatback.offset", "seat.seatpan.angle", "seat.seatpan.preload_depth"} <= set(par):
+        from seattune.model.system import model_parameters  # the calibrated defaults
+
+        par = {**{prm.name: prm.default for prm in model_parameters("passive", occupant_name=occupant)}, **par}
+    pivot, sb_top = P[:, 6], P[:, 7]
+    height = float(np.hypot(*(sb_top - pivot)))
+    e_sb = (sb_top - pivot) / height                  # up along the seatback
+    n_sb = np.array([e_sb[1], -e_sb[0]])              # its forward normal
+    circles = {}
+    for name, c in occ.contacts.items():
+        i, j = _SEGMENT_POINTS[c.segment]
+        a0, b0 = (np.asarray(occ.posture[_STICK_NAMES[k]], dtype=float) for k in (i, j))
+        a, b = P[:, i], P[:, j]
+        turn = np.arctan2(*(b - a)[::-1]) - np.arctan2(*(b0 - a0)[::-1])
+        R = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+        circles[name] = (100.0 * (a + R @ (np.asarray(c.centre, dtype=float) - a0)), 100.0 * c.radius)
+    head = occ.contacts["head_back"]
+    ang = seat_mod.SEATBACK_ANGLE_RAD
+    hr_offset = (head.centre[0] * np.cos(ang) + head.centre[1] * np.sin(ang) - head.radius
+                 - par["seat.headrest.gap"])
+    sb_offset = par["seat.seatback.offset"]
+
+    def seg(offset, s0, s1):
+        return 100.0 * np.stack([pivot + offset * n_sb + s0 * e_sb, pivot + offset * n_sb + s1 * e_sb])
+
+    # the restraint spans HEAD_RESTRAINT_HEIGHT_M along the seatback, centred on the head-back
+    # circle's design height (the model's face is a line: the head meets it wherever it is)
+    s_head = -head.centre[0] * np.sin(ang) + head.centre[1] * np.cos(ang)
+    bottom, top = s_head - HEAD_RESTRAINT_HEIGHT_M / 2, s_head + HEAD_RESTRAINT_HEIGHT_M / 2
+    face = seg(hr_offset, bottom, top)
+    back = seg(sb_offset, bottom, top)
+    # the seat-pan cushion surface (model/system.py ``_surface``): through the buttock circle's
+    # design position less its preload depth, moving with the pivot, inclined seat.seatpan.angle
+    pan = par["seat.seatpan.angle"]
+    n_pan, e_pan = np.array([-np.sin(pan), np.cos(pan)]), np.array([np.cos(pan), np.sin(pan)])
+    but = occ.contacts["buttock"]
+    origin = np.asarray(but.centre, dtype=float) - (but.radius - par["seat.seatpan.preload_depth"]) * n_pan + pivot
+    start = origin + (pivot - origin) @ e_pan * e_pan  # the surface's point nearest the pivot
+    return {"stick": 100.0 * P[:, :6], "circles": circles, "seatback": seg(sb_offset, 0.0, height),
+            "head_restraint_face": face, "head_restraint": np.concatenate([back, face[::-1]]),
+            "seatpan": 100.0 * np.stack([start, start + SEATPAN_LENGTH_M * e_pan])}
+
+
+#: The upper-neck criteria each neck-load panel marks: (criterion, label, sign of the peak).
+NECK_CRITERIA = {"upper_neck_fx_n": (("Fsh_pos", "Fsh+", 1), ("Fsh_neg", "Fsh-", -1)),
+                 "upper_neck_fz_n": (("Ftn", "Ftn", 1),),
+                 "upper_neck_my_nm": (("MyU", "MyU", 0),)}
+
+
+def scored_neck_signal(ts, key: str) -> np.ndarray | None:
+    """Channel ``key`` filtered as the criteria score it (SAE J211 CFC of
+    :data:`seattune.criteria.definitions.FILTER_CLASS`: CFC 600 for the neck loads); None where
+    the record's sample rate is too low for that class (the criteria refuse such a record too)."""
+    from seattune.criteria.definitions import FILTER_CLASS
+    from seattune.criteria.filters import cfc_filter
+    from seattune.errors import InputError
+
+    t = np.asarray(ts["time_s"], dtype=float)
+    try:
+        return cfc_filter(ts[key], float(np.mean(np.diff(t))), FILTER_CLASS[key])
+    except InputError:
+        return None
+
+
+def neck_peaks(ts, key: str, windows: Mapping[str, str] | None = None) -> list[tuple[str, float, float, slice]]:
+    """(label, time in s, value, window) of each scored upper-neck peak of channel ``key``
+    (:data:`NECK_CRITERIA`): the extreme of the filtered signal over the criterion's evaluation
+    window (:func:`seattune.criteria.whiplash.criterion_windows`; default Euro NCAP's, to T-HRC(end)),
+    the value the criteria score (MyU: the largest magnitude, drawn with its sign)."""
+    from seattune.criteria.whiplash import EURO_NCAP_WINDOWS, criterion_windows
+
+    t = np.asarray(ts["time_s"], dtype=float)
+    y = scored_neck_signal(ts, key)
+    if y is None:
+        return []
+    vx = ts["head_vx_rel_m_s"] if "head_vx_rel_m_s" in ts else np.zeros(t.size)
+    names = [name for name, _, _ in NECK_CRITERIA[key]]
+    wanted = {n: w for n, w in (windows or {}).items() if n in names}
+    wins, _ = criterion_windows(t, ts["hr_force_n"], vx, {n: wanted.get(n, EURO_NCAP_WINDOWS[n]) for n in names})
+    out = []
+    for name, label, sign in NECK_CRITERIA[key]:
+        w = wins[name]
+        seg = y[w] * sign if sign else np.abs(y[w])
+        i = w.start + int(np.argmax(seg))
+        out.append((label, float(t[i]), float(y[i]), w))
+    return out
+
+
 def plot_neck_loads(runs: Mapping[str, Mapping[str, np.ndarray]], title: str,
-                    path: str | os.PathLike | None = None) -> Figure:
-    """Upper-neck shear Fx, tension Fz and moment My at the OC, one panel each (Figs 9-10)."""
-    panels = (("upper_neck_fx_n", "shear Fx (N)", 1.0, "upper-neck shear force Fx (+ anterior on the head)"),
-              ("upper_neck_fz_n", "tension Fz (N)", 1.0, "upper-neck axial force Fz (+ tension)"),
-              ("upper_neck_my_nm", "moment My (N·m)", 1.0, "upper-neck moment My at the OC (+ flexion)"))
+                    path: str | os.PathLike | None = None, *, windows: Mapping[str, str] | None = None) -> Figure:
+    """Upper-neck shear Fx, tension Fz and moment My at the OC, one panel each (Figs 9-10).
+
+    Drawn as the criteria score them: CFC 600 filtered (:func:`scored_neck_signal`); the
+    unfiltered channel of the first run faintly behind. The first run's scored peaks
+    (:func:`neck_peaks`; ``windows``: the protocol's evaluation windows) are annotated with their
+    value, so the figure reads the same Fsh+, Fsh-, Ftn and MyU as criteria.json. A record
+    sampled too slowly for CFC 600 is drawn unfiltered, and the title says so.
+    """
+    panels = (("upper_neck_fx_n", "shear Fx (N)", "N", "upper-neck shear force Fx (+ anterior on the head)"),
+              ("upper_neck_fz_n", "tension Fz (N)", "N", "upper-neck axial force Fz (+ tension)"),
+              ("upper_neck_my_nm", "moment My (N·m)", "N·m", "upper-neck moment My at the OC (+ flexion)"))
     fig = Figure(figsize=(6.5, 7.5), constrained_layout=True)
     axes = fig.subplots(3, 1, sharex=True)
-    for ax, (key, ylabel, scale, subtitle) in zip(axes, panels):
+    first = next(iter(runs.values()))
+    unfiltered = set()
+    for ax, (key, ylabel, unit, subtitle) in zip(axes, panels):
+        ax.plot(first["time_s"] * 1e3, first[key], color="0.75", lw=0.6, zorder=1, label="_unfiltered")
         for k, (label, ts) in enumerate(runs.items()):
-            ax.plot(ts["time_s"] * 1e3, ts[key] * scale, color=_COLORS[k % 4], lw=1.2 if k == 0 else 0.9,
-                    ls="-" if k == 0 else "--", label=label)
+            y = scored_neck_signal(ts, key)
+            if y is None:
+                unfiltered.add(label)
+                y = np.asarray(ts[key], dtype=float)
+            ax.plot(ts["time_s"] * 1e3, y, color=_COLORS[k % 4],
+                    lw=1.2 if k == 0 else 0.9, ls="-" if k == 0 else "--", label=label, zorder=2)
+        peaks = neck_peaks(first, key, windows)
+        for name, t_peak, value, _ in peaks:
+            ax.annotate(f"{name} {abs(value):.0f} {unit}" if unit == "N" else f"{name} {abs(value):.1f} {unit}",
+                        xy=(t_peak * 1e3, value), xytext=(6, 6 if value >= 0 else -6), textcoords="offset points",
+                        fontsize=7, va="bottom" if value >= 0 else "top", gid=f"scored {name}",
+                        arrowprops={"arrowstyle": "-", "lw": 0.6, "color": "0.3"})
+        if peaks:
+            w, t_first = peaks[0][3], np.asarray(first["time_s"]) * 1e3
+            ax.axvspan(t_first[w.start], t_first[w.stop - 1], color="0.93", zorder=0, gid="evaluation window")
         ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
         _finish(ax, ylabel, subtitle)
-    fig.suptitle(f"{title}: upper-neck loads (unfiltered)")
+    fig.suptitle(f"{title}: upper-neck loads, CFC 600 as scored\n(grey line: unfiltered; shaded: the "
+                 f"evaluation window of the {next(iter(runs))}, whose scored peaks are marked)"
+                 + (f"\nUNFILTERED ({', '.join(sorted(unfiltered))}): sampled too slowly for CFC 600"
+                    if unfiltered else ""), fontsize=10)
     return _save(fig, path)
 
 
@@ -149,49 +302,82 @@ def plot_damper(ts: Mapping[str, np.ndarray], title: str, path: str | os.PathLik
     return _save(fig, path)
 
 
+PAGE_WIDTH_IN = 16.0 / 2.54
+"""The posture figure's width: a 16 cm page width, so its fonts print at their size."""
+MIN_FONT_PT = 9.0
+
+
 def plot_postures(frames: Sequence[tuple[str, float, np.ndarray]], title: str,
-                  path: str | os.PathLike | None = None) -> Figure:
-    """Stick figures in the car frame (cm) at the given instants, in time order (Figs 15-16).
+                  path: str | os.PathLike | None = None, *, occupant: str = "m50",
+                  parameters: Mapping[str, float] | None = None) -> Figure:
+    """The occupant and the seat in the car frame (cm) at the given instants, in time order (Figs 15-16).
 
     ``frames``: (label, time in s, 2 x 9 points in m): occupant H, L5S1, T12L1, T1, OC, head
-    CoG, then seat pivot, seatback top, head-restraint top (``SeatModel.points``). The seat-pan
-    is drawn schematically as a 45 cm line forward from the pivot; the head (the circle) is a
-    9 cm radius around the head CoG.
+    CoG, then seat pivot, seatback top, head-restraint top (``SeatModel.points``). Each frame
+    draws :func:`posture_geometry` (``occupant`` and the model ``parameters`` of the run): the
+    occupant's body surface (its contact circles; the head is the head-back circle) over its
+    spine, the seat-pan and seatback foam surfaces and the head restraint's front face where the
+    model has them, so contact shows as touching outlines. The figure is 16 cm wide, three frames a row, every text at least 9 pt.
     """
     frames = sorted(frames, key=lambda f: f[1])
     n = len(frames)
-    x_all = np.concatenate([np.asarray(P)[0] for _, _, P in frames]) * 100.0
-    x_lo, x_hi = min(-60.0, 10 * np.floor(x_all.min() / 10 - 1)), max(50.0, 10 * np.ceil(x_all.max() / 10 + 5))
-    fig = Figure(figsize=(0.024 * (x_hi - x_lo) * n + 0.5, 3.6), constrained_layout=True)
-    axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
-    for k, (ax, (label, t, P)) in enumerate(zip(axes, frames)):
+    shapes = [posture_geometry(P, occupant, parameters) for _, _, P in frames]
+    pts = np.concatenate([np.concatenate([g["stick"].T, g["seatback"], g["head_restraint"], g["seatpan"],
+                                          *[c + r * np.array([[-1, -1], [1, 1]]) for c, r in g["circles"].values()]])
+                          for g in shapes])
+    x_lo, x_hi = 10 * np.floor(pts[:, 0].min() / 10 - 0.5), 10 * np.ceil(pts[:, 0].max() / 10 + 0.5)
+    y_lo, y_hi = 10 * np.floor(pts[:, 1].min() / 10 - 0.5), 10 * np.ceil(pts[:, 1].max() / 10 + 0.5)
+    cols = min(n, 3)
+    rows = int(np.ceil(n / cols))
+    panel = PAGE_WIDTH_IN / cols
+    fig = Figure(figsize=(PAGE_WIDTH_IN, rows * panel * (y_hi - y_lo) / (x_hi - x_lo) + 0.9), constrained_layout=True)
+    grid = fig.add_gridspec(rows, cols)
+    axes = [fig.add_subplot(grid[k // cols, k % cols]) for k in range(n)]
+    for k, (ax, (label, t, _), g) in enumerate(zip(axes, frames, shapes)):
         key = (lambda name: name) if k == 0 else (lambda name: "_" + name)  # legend on the first frame
-        P = np.asarray(P) * 100.0
-        occ, (pivot, sb_top, hr_top) = P[:, :6], P[:, 6:].T
-        ax.plot([pivot[0], pivot[0] + 45.0], [pivot[1], pivot[1]], "-", color="0.3", lw=3,
-                solid_capstyle="butt", label=key("seat-pan (schematic)"))
-        ax.plot([pivot[0], sb_top[0]], [pivot[1], sb_top[1]], "-", color="0.55", lw=5,
-                solid_capstyle="round", label=key("seatback"))
-        ax.plot([sb_top[0], hr_top[0]], [sb_top[1], hr_top[1]], "-", color="C3", lw=5,
-                solid_capstyle="round", label=key("head restraint"))
-        ax.plot(occ[0], occ[1], "o-", color="C0", ms=3, lw=2, label=key("occupant (H to head CoG)"))
-        ax.add_patch(_circle((occ[0, 5], occ[1, 5]), 9.0))
+        _draw_posture(ax, g, key)
         ax.set_aspect("equal")
-        ax.set_title(f"{1e3 * t:.0f} ms: {label}", fontsize=8, wrap=True)
+        ax.set_title(f"{1e3 * t:.0f} ms\n" + textwrap.fill(label, 24), fontsize=MIN_FONT_PT)
         ax.set_xlim(x_lo, x_hi)
-        ax.set_ylim(-10, 100)
-        ax.set_xlabel("x, forward (cm)")
-        ax.set_ylabel("z, up (cm)")
+        ax.set_ylim(y_lo, y_hi)
+        ax.set_xlabel("x, forward (cm)", fontsize=MIN_FONT_PT)
+        ax.set_ylabel("z, up (cm)", fontsize=MIN_FONT_PT)
+        ax.tick_params(labelsize=MIN_FONT_PT)
         ax.grid(alpha=0.2)
-    axes[0].legend(fontsize=6, loc="upper right")
+    where = {"loc": "upper right"}
+    if n % cols:  # the legend in the empty cells of the last row, right of the last frame
+        where = {"loc": "center left", "bbox_to_anchor": (1.12, 0.5), "bbox_transform": axes[-1].transAxes}
+    legend = axes[0].legend(fontsize=MIN_FONT_PT, **where)
+    legend.set_in_layout(n % cols == 0)
     fig.suptitle(f"{title}: posture (car frame)", fontsize=10)
     return _save(fig, path)
 
 
-def _circle(center, radius):
-    from matplotlib.patches import Circle
+def _draw_posture(ax, g: dict, key) -> None:
+    """One frame of :func:`plot_postures`: four lines (seat-pan, seatback surface, head-restraint
+    face, spine) and the patches (seatback cushion, head restraint, body-surface circles)."""
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Circle, Polygon
 
-    return Circle(center, radius, fill=False, color="C0")
+    sb, face = g["seatback"], g["head_restraint_face"]
+    behind = sb - 5.0 * _unit_normal(sb)  # a 5 cm cushion behind the foam surface (schematic)
+    ax.add_patch(Polygon(np.concatenate([sb, behind[::-1]]), closed=True, color="0.85", zorder=1))
+    ax.add_patch(Polygon(g["head_restraint"], closed=True, color="C3", alpha=0.3, lw=0, zorder=1,
+                         gid="head restraint"))
+    ax.plot(*g["seatpan"].T, "-", color="0.3", lw=3, solid_capstyle="butt", label=key("seat-pan"))
+    ax.plot(*sb.T, "-", color="0.45", lw=1.5, label=key("seatback"), gid="seatback")
+    ax.plot(*face.T, "-", color="C3", lw=1.5, label=key("head restraint"), gid="head restraint face")
+    for name, (centre, radius) in g["circles"].items():
+        ax.add_patch(Circle(tuple(centre), radius, facecolor=to_rgba("C0", 0.15), edgecolor="C0", lw=1.0,
+                            zorder=2, gid="head" if name == "head_back" else name))
+    ax.plot(*g["stick"], "o-", color="C0", ms=2.5, lw=1.5, zorder=3,
+            label=key("occupant: spine\n(H to head CoG),\nbody surface\n(circles)"))
+
+
+def _unit_normal(segment: np.ndarray) -> np.ndarray:
+    """The forward unit normal of a seatback-parallel segment (2 x 2, bottom then top)."""
+    e = (segment[1] - segment[0]) / np.hypot(*(segment[1] - segment[0]))
+    return np.array([e[1], -e[0]])
 
 
 def _finish(ax, ylabel: str, subtitle: str | None = None) -> None:

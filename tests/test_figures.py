@@ -6,6 +6,7 @@ answers are known by construction."""
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -132,3 +133,97 @@ def test_calibration_report_points_units_and_pulse_names():
     legend = [t.get_text() for t in panels[0].get_legend().get_texts()]
     assert legend == ["paper (passive seat)", "model (passive seat)"]
     assert "passive" in fig._suptitle.get_text()
+
+
+# --- on a simulated run: the figures draw what the model and the criteria have ------------------
+
+@pytest.fixture(scope="module")
+def tr24_run(tr24):
+    """The semiactive seat on TR24 (0.3 s): time series, criteria and the posture frames."""
+    from seattune.criteria.whiplash import compute_criteria
+    from seattune.simulation.simulator import SimulationOptions, Simulator
+
+    sim = Simulator.for_seat("semiactive", options=SimulationOptions(duration_s=0.3))
+    ts = sim.run(tr24).timeseries
+    X = sim.states(tr24)
+    p = np.asarray(sim.parameters({}).vector())
+    frames = [(label, t, np.asarray(sim.model.points(X[:, int(round(t / sim.options.step_s))], p)))
+              for label, t in plots.posture_instants(ts).items()]
+    with warnings.catch_warnings():  # 0.3 s ends before the rebound peak (vr), which is not used here
+        warnings.simplefilter("ignore", UserWarning)
+        crit = compute_criteria(ts).as_dict()
+    return ts, crit, frames, sim.parameters({})
+
+
+def _gap_cm(circle, line) -> float:
+    """Signed distance (cm) from a drawn circle to a drawn line's forward side (< 0: overlap)."""
+    (x0, x1), (y0, y1) = line.get_xdata(), line.get_ydata()
+    e = np.array([x1 - x0, y1 - y0]) / np.hypot(x1 - x0, y1 - y0)
+    n = np.array([e[1], -e[0]])
+    return float((np.asarray(circle.center) - [x0, y0]) @ n - circle.radius)
+
+
+def _by_gid(ax, gid, kind):
+    return next(a for a in (ax.patches if kind == "patch" else ax.get_lines()) if a.get_gid() == gid)
+
+
+def test_posture_head_outline_touches_the_head_restraint_at_contact(tr24_run):
+    ts, crit, frames, params = tr24_run
+    fig = plots.plot_postures(frames, "semiactive seat, TR24", parameters=params)
+    titles = [ax.get_title().replace("\n", " ") for ax in fig.axes]
+    contact = next(ax for ax, t in zip(fig.axes, titles) if "HrCt" in t)
+    assert float(contact.get_title().split(" ms")[0]) == pytest.approx(crit["HrCt"], abs=0.6)  # the scored HrCt
+    head, face = _by_gid(contact, "head", "patch"), _by_gid(contact, "head restraint face", "line")
+    assert abs(_gap_cm(head, face)) < 0.3  # touching, within 3 mm
+    # ... at a point of the drawn face (not its extension), and apart before contact
+    (x0, x1), (y0, y1) = face.get_xdata(), face.get_ydata()
+    e = np.array([x1 - x0, y1 - y0])
+    along = (np.asarray(head.center) - [x0, y0]) @ e / (e @ e)
+    assert 0.0 < along < 1.0
+    onset = fig.axes[0]
+    assert _gap_cm(_by_gid(onset, "head", "patch"), _by_gid(onset, "head restraint face", "line")) > 1.0
+    peak = next(ax for ax, t in zip(fig.axes, titles) if "peak head-restraint force" in t)
+    assert _gap_cm(_by_gid(peak, "head", "patch"), _by_gid(peak, "head restraint face", "line")) < 0.0
+
+
+def test_posture_torso_surface_rests_on_the_drawn_seatback_at_t0(tr24_run):
+    """The torso's back (its contact circles) sinks 0.5 cm into the seatback foam at T0
+    (seat.seatback.offset = -0.5 cm, thorax circles' back 1 cm behind the seatback line): the
+    drawing shows that, not the spine 10 cm in front of a seatback at the pivot line."""
+    _, _, frames, params = tr24_run
+    ax = plots.plot_postures(frames, "semiactive seat, TR24", parameters=params).axes[0]
+    back = _by_gid(ax, "seatback", "line")
+    for name in ("thorax_low", "thorax_up", "sacrum"):
+        assert _gap_cm(_by_gid(ax, name, "patch"), back) == pytest.approx(-0.5, abs=1e-6)
+
+
+def test_posture_text_is_at_least_9_pt_at_16_cm_page_width(tr24_run):
+    _, _, frames, params = tr24_run
+    fig = plots.plot_postures(frames, "semiactive seat, TR24", parameters=params)
+    scale = (16.0 / 2.54) / fig.get_figwidth()
+    texts = [t for t in fig.findobj(lambda a: hasattr(a, "get_fontsize") and hasattr(a, "get_text"))
+             if t.get_text().strip() and t.get_visible()]
+    assert texts and min(t.get_fontsize() * scale for t in texts) >= 9.0
+
+
+def test_neck_load_figure_draws_the_scored_cfc600_peaks(tr24_run):
+    ts, crit, _, _ = tr24_run
+    fig = plots.plot_neck_loads({"semiactive seat": ts}, "semiactive seat, TR24")
+    fx, fz, my = fig.axes
+    t_ms = np.asarray(ts["time_s"]) * 1e3
+    for ax, keys in ((fx, ("Fsh_pos", "Fsh_neg")), (fz, ("Ftn",)), (my, ("MyU",))):
+        line = next(ln for ln in ax.get_lines() if ln.get_label() == "semiactive seat")
+        y = np.asarray(line.get_ydata())
+        span = next(p for p in ax.patches if p.get_gid() == "evaluation window")  # shaded (ms)
+        inside = (t_ms >= span.get_x()) & (t_ms <= span.get_x() + span.get_width())
+        peaks = {"Fsh_pos": y[inside].max(), "Fsh_neg": -y[inside].min(), "Ftn": y[inside].max(),
+                 "MyU": np.abs(y[inside]).max()}
+        for k in keys:
+            assert peaks[k] == pytest.approx(crit[k], rel=1e-12), k
+            label = {"Fsh_pos": "Fsh+", "Fsh_neg": "Fsh-"}.get(k, k)
+            note = next(t for t in ax.texts if t.get_gid() == f"scored {label}")
+            assert float(note.get_text().split()[1]) == pytest.approx(crit[k], abs=0.51 if k != "MyU" else 0.051)
+    # the unfiltered channel differs from what is drawn (the figure is not the raw signal)
+    raw = next(ln for ln in fx.get_lines() if ln.get_label() == "_unfiltered")
+    assert np.max(np.abs(np.asarray(raw.get_ydata()) - np.asarray(
+        next(ln for ln in fx.get_lines() if ln.get_label() == "semiactive seat").get_ydata()))) > 1.0

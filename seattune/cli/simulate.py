@@ -102,7 +102,7 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
             other_sim = Simulator.for_seat(other, options=sim.options, occupant=occupant)
             runs[f"{other} seat"] = other_sim.run(pulse, _shared(params_file, other)).timeseries
             title = f"{name} vs {other} seat, {pulse.name}{who}"
-        plots.plot_neck_loads(runs, title, out_dir / "upper_neck_loads.png")
+        plots.plot_neck_loads(runs, title, out_dir / "upper_neck_loads.png", windows=protocol.criterion_windows)
         plots.plot_seatpan_velocity(runs, title, out_dir / "seatpan_velocity.png")
         plots.plot_damper(ts, f"{name} seat, {pulse.name}{who}", out_dir / "damper.png")
         X = sim.states(pulse, values)
@@ -110,7 +110,8 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
         h = sim.options.step_s
         frames = [(label, t, np.asarray(sim.model.points(X[:, int(round(t / h))], p)))
                   for label, t in plots.posture_instants(ts).items()]
-        plots.plot_postures(frames, f"{name} seat, {pulse.name}{who}", out_dir / "posture.png")
+        plots.plot_postures(frames, f"{name} seat, {pulse.name}{who}", out_dir / "posture.png",
+                            occupant=occupant, parameters=sim.parameters(values))
     click.echo(f"{pulse.name} ({name}{who}): score {doc['score']['points']:.2f} / {doc['score']['max_points']:g} "
                f"[{lim_name}]; NIC {crit['NIC']:.2f}, Nkm {crit['Nkm']:.3f}, Fsh- {crit['Fsh_neg']:.0f} N; "
                f"written to {out_dir}")
