@@ -17,7 +17,10 @@ extended by ``max(10 ms, 1/CFC)`` of odd (point) reflection about the end value,
 ``x_pad[-k] = 2*x[0] - x[k]``, which keeps the end value and slope, so a ramp or an offset at
 the ends causes no start-up transient. Where the record is shorter than the pad, the
 reflection is continued by holding its last value. The recursion starts in its steady state
-for the first padded value. The pad is cut off again after the backward pass.
+for the first padded value. The pad is cut off again after the backward pass. That is
+:func:`scipy.signal.filtfilt` with ``padtype="odd", padlen=npad`` (its odd extension and
+steady-state start are these, bit for bit: tests/test_filters.py), which does the work; only a
+record no longer than the pad, which filtfilt refuses, goes through the held reflection here.
 
 :func:`j211_corridor` gives the magnitude limits a CFC channel's frequency response must lie
 within (SAE J211-1 Figure 1 / Table 1; ISO 6487 Figure 1 / Table 1): see its docstring.
@@ -115,6 +118,10 @@ def cfc_filter(x: np.ndarray, dt: float, cfc: float, *, iso: bool = False) -> np
         raise InputError("x", "non-finite samples: expected finite numbers")
     b, a, zi = _design(float(dt), float(cfc), bool(iso))
     npad = pad_samples(dt, cfc)
+    if x.size > npad:
+        from scipy.signal import filtfilt
+
+        return filtfilt(b, a, x, padtype="odd", padlen=npad)
     xp = _odd_pad(x, npad)
     y = _one_pass(b, a, zi, xp)
     y = _one_pass(b, a, zi, y[::-1])[::-1]

@@ -110,3 +110,31 @@ def test_pure_tone_gains_inside_corridor(cfc, dt):
         assert lo <= gain <= up, (f, gain, lo, up)
         if gain > -40:
             assert abs(phase) < 1e-4
+
+
+def _padded_passes(x, dt, cfc, iso=False):
+    """The filter as criteria/filters.py wrote it by hand before it called scipy's filtfilt:
+    odd reflection by max(10 ms, 1/CFC), forward and backward lfilter from the steady state."""
+    from seattune.criteria import filters as F
+
+    b, a, zi = F._design(float(dt), float(cfc), bool(iso))
+    npad = pad_samples(dt, cfc)
+    y = F._one_pass(b, a, zi, F._odd_pad(np.asarray(x, dtype=float), npad))
+    y = F._one_pass(b, a, zi, y[::-1])[::-1]
+    return y[npad:npad + len(x)]
+
+
+@pytest.mark.parametrize("cfc", [60, 180, 600, 1000])
+@pytest.mark.parametrize("dt", [1e-4, 5e-5, 1e-5])
+def test_filtfilt_equals_the_hand_written_padding_bit_for_bit(cfc, dt):
+    """scipy.signal.filtfilt(padtype="odd", padlen=npad) is the J211 padding and steady-state
+    start exactly: zero difference, on noise, a random walk and a ramp, from one sample longer
+    than the pad on (a shorter record, which filtfilt refuses, keeps the held reflection)."""
+    rng = np.random.default_rng(cfc)
+    npad = pad_samples(dt, cfc)
+    for n in (npad + 1, npad + 2, 3 * npad, 4001):
+        for x in (rng.normal(size=n), np.cumsum(rng.normal(size=n)), np.linspace(3.0, -2.0, n)):
+            for iso in (False, True):
+                np.testing.assert_array_equal(cfc_filter(x, dt, cfc, iso=iso), _padded_passes(x, dt, cfc, iso))
+    short = rng.normal(size=npad // 2)
+    np.testing.assert_array_equal(cfc_filter(short, dt, cfc), _padded_passes(short, dt, cfc))
