@@ -4,6 +4,10 @@ Both objectives are turned into "smaller is better" (a maximised one is negated)
 non-dominated filter and the hypervolume; reported values keep their natural sign.
 The hypervolume of a 2-D front against a reference point r is the area dominated by the front
 and bounded by r (exact sweep).
+
+A study's front of trials (:func:`feasible_front`) is Optuna's ``Study.best_trials``, checked
+against the trials' own feasibility; :func:`non_dominated` is the same rule on bare points (the
+hypervolume and the front comparisons), which Optuna has no public function for.
 """
 
 from __future__ import annotations
@@ -28,6 +32,39 @@ def non_dominated(points: np.ndarray) -> np.ndarray:
     mask = np.zeros(len(P), dtype=bool)
     mask[np.flatnonzero(keep)[first]] = True
     return mask
+
+
+def feasible_front(study) -> list:
+    """The feasible non-dominated complete trials of an Optuna ``study``, by trial number; of
+    trials with exactly equal values only the first (as :func:`non_dominated` keeps one point).
+
+    Optuna's ``Study.best_trials`` (Optuna >= 3.x: the front of the trials whose recorded
+    constraints are all <= 0). Some Optuna versions ignore the constraints there (optuna #4180),
+    and a trial may record its feasibility without constraints; so the result is checked: if
+    ``best_trials`` holds a trial that is not feasible (user attribute ``feasible``), the front
+    is taken again by ``best_trials`` of an in-memory study of the feasible trials alone. (When
+    every trial ``best_trials`` gives is feasible, it is the feasible front: a feasible trial
+    dominated by an infeasible one is dominated by a trial on the front too.)
+    """
+    import optuna
+
+    from seattune.optimize._store import feasible_complete
+
+    feasible = feasible_complete(study)
+    numbers = {t.number for t in feasible}
+    best = study.best_trials if feasible else []
+    if any(t.number not in numbers for t in best):
+        scratch = optuna.create_study(directions=study.directions)
+        scratch.add_trials([optuna.trial.create_trial(values=list(t.values), user_attrs={"number": t.number})
+                            for t in feasible])
+        keep = {t.user_attrs["number"] for t in scratch.best_trials}
+        best = [t for t in feasible if t.number in keep]
+    front, seen = [], set()
+    for t in sorted(best, key=lambda t: t.number):
+        if tuple(t.values) not in seen:
+            seen.add(tuple(t.values))
+            front.append(t)
+    return front
 
 
 def hypervolume_2d(points: np.ndarray, reference: Sequence[float]) -> float:

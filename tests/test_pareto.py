@@ -156,3 +156,52 @@ def test_paper_design_infeasible_is_hollow_and_labelled():
     assert "infeasible: stroke 12.06 cm > 12" in semi.get_label() and "reference only" in semi.get_label()
     assert semi.get_markerfacecolor() == "none" and passive.get_markerfacecolor() != "none"
     assert "infeasible" not in passive.get_label()
+
+
+# --- the front of a study's trials: Optuna's best_trials, feasible only --------------------------
+
+def _constructed_study(with_constraints: bool):
+    """An in-memory study (minimise, maximise) of 60 random trials, every fifth infeasible and
+    several of those dominating feasible ones, with exact duplicates of feasible front points."""
+    import optuna
+
+    rng = np.random.default_rng(11)
+    study = optuna.create_study(directions=["minimize", "maximize"])
+    values = [list(v) for v in rng.random((60, 2)).round(2)]
+    first = min((v for i, v in enumerate(values) if i % 5), key=lambda v: (v[0], -v[1]))  # on the front
+    values += [first, first]  # exact duplicates of a front point: the first of them is kept
+    values += [[-1.0, 2.0]]  # an infeasible trial dominating every other (made infeasible below)
+    trials = []
+    for i, v in enumerate(values):
+        feasible = i % 5 != 0 and i != len(values) - 1
+        attrs = {"constraints": [-1.0 if feasible else 1.0]} if with_constraints else {}
+        trials.append(optuna.trial.create_trial(values=v, user_attrs={"feasible": feasible}, system_attrs=attrs))
+    study.add_trials(trials)
+    return study
+
+
+def _hand_written_front(study) -> list[int]:
+    """The selection export and status made before: non_dominated over the feasible trials."""
+    from seattune.optimize._store import feasible_complete
+    from seattune.optimize.pareto import non_dominated, to_minimisation
+
+    feas = feasible_complete(study)
+    mask = non_dominated(to_minimisation(np.array([t.values for t in feas]),
+                                         [d.name.lower() for d in study.directions]))
+    return [t.number for t, m in zip(feas, mask) if m]
+
+
+@pytest.mark.parametrize("with_constraints", [True, False])
+def test_feasible_front_is_optunas_best_trials_filtered_to_feasible(with_constraints):
+    """Same set as the hand-written filter, with the constraints recorded (best_trials honours them)
+    and without (best_trials then holds the infeasible dominating trial: the feasible trials'
+    own front is taken instead, not best_trials minus the infeasible ones)."""
+    from seattune.optimize.pareto import feasible_front
+
+    study = _constructed_study(with_constraints)
+    expected = _hand_written_front(study)
+    assert len(expected) >= 3
+    assert [t.number for t in feasible_front(study)] == expected
+    naive = [t.number for t in study.best_trials if t.user_attrs["feasible"]]
+    if not with_constraints:
+        assert naive != expected  # what filtering best_trials afterwards would have given

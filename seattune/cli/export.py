@@ -49,11 +49,9 @@ def export(study, which, out_file, storage, results_dir):
 
 
 def _choose(ostudy, which: str) -> list:
-    import numpy as np
-
     from seattune.errors import InputError
     from seattune.optimize._store import feasible_complete
-    from seattune.optimize.pareto import non_dominated, to_minimisation
+    from seattune.optimize.pareto import feasible_front
 
     feas = feasible_complete(ostudy)
     if which in ("best", "pareto") and not feas:
@@ -64,9 +62,7 @@ def _choose(ostudy, which: str) -> list:
         sign = 1 if ostudy.directions[0].name == "MINIMIZE" else -1
         return [min(feas, key=lambda t: sign * t.value)]
     if which == "pareto":
-        mask = non_dominated(to_minimisation(np.array([t.values for t in feas]),
-                                             [d.name.lower() for d in ostudy.directions]))
-        return [t for t, m in zip(feas, mask) if m]
+        return feasible_front(ostudy)
     try:
         number = int(which)
     except ValueError:

@@ -221,13 +221,10 @@ def _summary(ostudy, definition) -> str:
 
     lines += summary_lines(ostudy, definition)
     if feas and len(ostudy.directions) > 1:
-        import numpy as np
+        from seattune.optimize.pareto import feasible_front
 
-        from seattune.optimize.pareto import non_dominated, to_minimisation
-
-        dirs = [d.name.lower() for d in ostudy.directions]
-        mask = non_dominated(to_minimisation(np.array([t.values for t in feas]), dirs))
-        lines.append(f"Pareto set: {int(mask.sum())} trials: " + ", ".join(str(t.number) for t, m in zip(feas, mask) if m))
+        front = feasible_front(ostudy)
+        lines.append(f"Pareto set: {len(front)} trials: " + ", ".join(str(t.number) for t in front))
     failed = [t for t in trials if t.state.name == "FAIL"][:5]
     for t in failed:
         lines.append(f"failed trial {t.number}: {t.user_attrs.get('error') or t.system_attrs.get('fail_reason', '?')}")
