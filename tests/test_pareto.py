@@ -205,3 +205,53 @@ def test_feasible_front_is_optunas_best_trials_filtered_to_feasible(with_constra
     naive = [t.number for t in study.best_trials if t.user_attrs["feasible"]]
     if not with_constraints:
         assert naive != expected  # what filtering best_trials afterwards would have given
+
+
+# --- the front figure's comparison labels: clear of each other and of the fronts ------------------
+
+def _committed_fronts_figure(folder):
+    """fronts.png of a committed `seattune pareto` result, redrawn from its summary.json and CSVs."""
+    import csv
+    import json
+    from pathlib import Path
+
+    from seattune.cli.pareto import plot_fronts
+
+    d = Path(__file__).resolve().parents[1] / "results" / "pareto" / folder
+    summary = json.loads((d / "summary.json").read_text())
+    names = summary["objectives"]
+    fronts = {}
+    for name, st in summary["studies"].items():
+        with open(d / f"{name}_front.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        fronts[name] = (SimpleNamespace(seat=st["seat"]),
+                        [(None, (float(r[names[0]]), float(r[names[1]]))) for r in rows])
+    status = {k: v["label"] for k, v in summary["paper_designs_feasibility"].items()}
+    return plot_fronts(fronts, {k: tuple(v) for k, v in summary["paper_designs"].items()}, names,
+                       summary["directions"], status, summary["comparison"]), fronts
+
+
+@pytest.mark.parametrize("folder", ["", "with_recliner"])
+def test_front_comparison_labels_overlap_neither_each_other_nor_the_fronts(folder):
+    from matplotlib.text import Text
+
+    fig, fronts = _committed_fronts_figure(folder)
+    fig.savefig(__import__("io").BytesIO(), format="png", dpi=120)  # as `seattune pareto` writes it
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    notes = [t for t in ax.texts if t.get_gid() == "comparison label"]
+    assert len(notes) == 10  # five levels each way
+    boxes = []
+    for t in notes:
+        t.update_positions(renderer)
+        boxes.append(Text.get_window_extent(t, renderer))
+    for i in range(len(boxes)):
+        for j in range(i):
+            assert not boxes[i].overlaps(boxes[j]), (notes[i].get_text(), notes[j].get_text())
+    frame = ax.get_window_extent(renderer)
+    vertices = ax.transData.transform(np.array([v for _, front in fronts.values() for _, v in front]))
+    for t, b in zip(notes, boxes):
+        assert frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1, t.get_text()
+        inside = (vertices[:, 0] >= b.x0) & (vertices[:, 0] <= b.x1) & (vertices[:, 1] >= b.y0) & (vertices[:, 1] <= b.y1)
+        assert not inside.any(), t.get_text()

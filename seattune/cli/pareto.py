@@ -352,8 +352,9 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
         bad = paper_status.get(label)
         ax.plot([a], [b], "*", ms=14, linestyle="none", markerfacecolor="none" if bad else None,
                 markeredgewidth=1.5, label=f"{label} (reference only){': ' + bad if bad else ': feasible'}")
+    labels = None
     if comparison is not None:
-        _draw_comparison(ax, comparison)
+        labels = _draw_comparison(ax, comparison)
         gaps = [f"no comparison at equal {_short(r['level_objective'])[0]}: the fronts do not overlap in it"
                 for r in (comparison["at_equal_first"], comparison["at_equal_second"]) if r["overlap"] is None]
         if gaps:
@@ -366,26 +367,115 @@ def plot_fronts(fronts, paper_points, names, directions, paper_status=None, comp
                     f"{comparison['candidate']} front is worse" if comparison is not None else ""), fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16))  # below: keeps the points clear
+    if labels:
+        _place_labels(ax, *labels)  # last: the layout is final
     return fig
 
 
 def _draw_comparison(ax, c):
     """Arrows from the baseline front to the candidate front: vertical at equal first objective
-    (labelled with what is saved in the second), horizontal at equal second objective."""
+    (labelled with what is saved in the second), horizontal at equal second objective. Returns
+    the labels and arrows for :func:`_place_labels`, which places them once the figure is complete."""
     _, unit1 = _short(c["at_equal_first"]["objective"])
     _, unit0 = _short(c["at_equal_second"]["objective"])
+    labels, arrows = [], []
     for row in c["at_equal_first"]["levels"]:
         x, y0, y1 = row["level"], row["baseline"], row["candidate"]
         ax.annotate("", xy=(x, y1), xytext=(x, y0), arrowprops={"arrowstyle": "->", "color": "0.3", "lw": 1})
-        ax.annotate(f"{row['improvement']:+.2g} {unit1}\n({row['improvement_percent']:+.2g} %)",
-                    xy=(x, (y0 + y1) / 2), fontsize=7, color="0.3", ha="left", va="center",
-                    xytext=(3, 0), textcoords="offset points")
+        arrows.append(((x, y0), (x, y1)))
+        labels.append((f"{row['improvement']:+.2g} {unit1} ({row['improvement_percent']:+.2g} %)",
+                       (x, (y0 + y1) / 2), "0.3"))
     for row in c["at_equal_second"]["levels"]:
         y, x0, x1 = row["level"], row["baseline"], row["candidate"]
         ax.annotate("", xy=(x1, y), xytext=(x0, y), arrowprops={"arrowstyle": "->", "color": "tab:red", "lw": 1})
-        ax.annotate(f"{row['improvement']:+.2g} {unit0} ({row['improvement_percent']:+.2g} %)",
-                    xy=(max(x0, x1), y), fontsize=6, color="tab:red", ha="left", va="center",
-                    xytext=(4, 0), textcoords="offset points")
+        arrows.append(((x0, y), (x1, y)))
+        labels.append((f"{row['improvement']:+.2g} {unit0} ({row['improvement_percent']:+.2g} %)",
+                       (max(x0, x1), y), "tab:red"))
+    return labels, arrows
+
+
+LABEL_STEPS_PT = (0, 9, -9, 18, -18, 27, -27, 36, -36, 48, -48, 60, -60, 75, -75)
+"""Vertical offsets (points) a comparison label tries from its arrow, nearest first, each right
+then left of its anchor."""
+
+
+def _place_labels(ax, labels, arrows, fontsize=7):
+    """Annotate each (text, anchor (data), colour) at the first offset of :data:`LABEL_STEPS_PT`
+    where its box (renderer extent) overlaps no label placed before, no line drawn on ``ax`` (the
+    fronts, sampled along their steps), no arrow of ``arrows`` and stays inside the axes; where
+    none is free, the offset with the fewest such overlaps (labels counted first). A label away
+    from its anchor gets a thin leader line. The figure's layout is settled first (labels are kept
+    out of it), so the boxes are the ones drawn."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    fig = ax.figure
+    canvas = fig.canvas if hasattr(fig.canvas, "get_renderer") else FigureCanvasAgg(fig)
+    fig.draw_without_rendering()
+    renderer = canvas.get_renderer()
+    obstacles = _line_points(ax, arrows)
+    frame = ax.get_window_extent(renderer)
+    placed = []
+    for text, anchor, color in labels:
+        best = None
+        for dy in LABEL_STEPS_PT:
+            for dx, ha in ((5, "left"), (-5, "right")):
+                note = ax.annotate(text, xy=anchor, xytext=(dx, dy), textcoords="offset points", fontsize=fontsize,
+                                   color=color, ha=ha, va="center", gid="comparison label")
+                note.set_in_layout(False)
+                note.update_positions(renderer)  # where it is drawn (an annotation places itself at draw time)
+                box = Text.get_window_extent(note, renderer)  # the text alone
+                hits = sum(box.overlaps(b) for b in placed)
+                inside = ((obstacles[:, 0] >= box.x0) & (obstacles[:, 0] <= box.x1)
+                          & (obstacles[:, 1] >= box.y0) & (obstacles[:, 1] <= box.y1))
+                out = not (frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1)
+                score = (hits, int(inside.sum()) + 1000 * out)
+                if best is None or score < best[0]:
+                    if best is not None:
+                        best[1].remove()
+                    best = (score, note, box, dy)
+                else:
+                    note.remove()
+                if score == (0, 0):
+                    break
+            if best[0] == (0, 0):
+                break
+        _, note, box, dy = best
+        if dy:  # away from its anchor: the same label with a leader line
+            note.remove()
+            note = ax.annotate(text, xy=anchor, xytext=note.xyann, textcoords="offset points", fontsize=fontsize,
+                               color=color, ha=note.get_ha(), va="center", gid="comparison label",
+                               arrowprops={"arrowstyle": "-", "lw": 0.5, "color": color, "shrinkA": 0, "shrinkB": 0})
+            note.set_in_layout(False)
+        placed.append(box)
+
+
+def _line_points(ax, arrows, step_px=2.0):
+    """Display points every ``step_px`` pixels along the lines on ``ax`` (a ``steps-post`` line
+    along its steps), around their markers and along ``arrows`` ((x0, y0), (x1, y1) in data):
+    what labels must not cover."""
+    import numpy as np
+
+    paths, marks = [], [np.zeros((0, 2))]
+    ring = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0.0, 2.0 * np.pi, 9)] + [[0.0, 0.0]])
+    for line in ax.get_lines():
+        xy = np.asarray(line.get_xydata(), dtype=float)
+        if line.get_marker() not in (None, "None", "", " "):  # the markers' extent, not only their centres
+            r = 0.5 * line.get_markersize() * ax.figure.dpi / 72.0
+            marks += [p + r * ring for p in ax.transData.transform(xy)]
+        if len(xy) > 1 and line.get_drawstyle().startswith("steps"):
+            corners = np.column_stack([xy[1:, 0], xy[:-1, 1]])
+            xy = np.insert(xy, np.arange(1, len(xy)), corners, axis=0)
+        paths.append(xy)
+    paths += [np.array(a, dtype=float) for a in arrows]
+    out = [np.zeros((0, 2))]
+    for xy in paths:
+        d = ax.transData.transform(xy)
+        for p, q in zip(d[:-1], d[1:]):
+            n = max(int(np.hypot(*(q - p)) / step_px), 1)
+            out.append(p + (q - p) * np.linspace(0.0, 1.0, n + 1)[:, None])
+        out.append(d)
+    return np.concatenate(out + marks)
 
 
 def plot_comparison(c, fronts, names, directions):
