@@ -41,7 +41,7 @@ from optuna.trial import TrialState
 
 from seattune import _secrets
 from seattune.errors import Fault, InputError
-from seattune.optimize import _definition, _journal, _signals
+from seattune.optimize import _definition, _journal, _provenance, _signals
 from seattune.optimize._budget import BudgetLock, budget_used, has_room, join
 from seattune.optimize._loop import heartbeat_interval, run_trials
 from seattune.optimize._progress import progress_bar
@@ -254,11 +254,16 @@ def suggest(trial: optuna.Trial, study: StudyDefinition) -> dict[str, float]:
 
 def make_objective(study: StudyDefinition, problem: TuningProblem):
     """The Optuna objective of ``study``. Each trial records its constraints
-    (:func:`record_constraints`), its per-pulse results compactly (:func:`compact_pulses`) and
-    the hash of the definition it ran with."""
+    (:func:`record_constraints`), its per-pulse results compactly (:func:`compact_pulses`), the
+    hash of the definition it ran with and the parameters it simulated with (every model
+    parameter, the occupant, controller, protocol and model hash: :mod:`seattune.optimize._provenance`)."""
+    recorder = _provenance.recorder_for(study)
+
     def objective(trial: optuna.Trial):
         trial.set_user_attr(_definition.TRIAL_ATTR, study.file_sha256)
         design = suggest(trial, study)
+        for key, value in recorder.attrs(trial.study, problem.parameters(design)).items():
+            trial.set_user_attr(key, value)
         try:
             ev = problem.evaluate(design)
         except TrialFailed as exc:

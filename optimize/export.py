@@ -5,10 +5,16 @@ is written (not only the design variables), at full precision, so the file repro
 exactly in this or another simulator.
 
 The format follows the file name: ``.toml`` (written with tomli-w) or ``.json``; both are read
-back by ``--params``. The per-pulse criteria are recomputed from the trial's parameters (a trial
-stores only its per-pulse points, to keep study records small); ``provenance.reproduced`` says
-whether the recomputed objectives equal the recorded ones (they differ only if the model
-changed since the trial ran).
+back by ``--params``. The parameters are the ones the trial stored (every model parameter it
+simulated with, :mod:`seattune.optimize._provenance`), the per-pulse results the ones it
+recorded (points and limit set per pulse, the criteria of SN16 and TR24): nothing is simulated
+again, and a default changed since does not reach the file. The provenance names the occupant,
+controller, protocol and the model hash the trial ran with and the model hash now
+(``model_changed``; ``reproduced``: the model is the one the trial ran with, so the file's
+parameters simulate to the trial's results). A trial from before trials stored their parameters (an old journal) is
+simulated again, with today's defaults for the parameters the study did not set
+(``provenance.parameters_from`` says which; ``reproduced`` whether the recomputed objectives
+equal the recorded ones).
 """
 
 from __future__ import annotations
@@ -18,8 +24,12 @@ import math
 import subprocess
 from pathlib import Path
 
+import logging
+
 from seattune import __version__, _io
 from seattune.errors import InputError
+
+log = logging.getLogger(__name__)
 
 FORMATS = (".toml", ".json")
 
@@ -40,14 +50,19 @@ def check_format(path: Path, where: str = "--out") -> None:
 
 
 def parameter_document(*, seat: str, values: dict, provenance: dict, objectives: dict, results: list[dict],
-                       controller: str | None = None) -> dict:
+                       controller: str | None = None, occupant: str | None = None) -> dict:
     """The parameter file's content: provenance, objectives, every model parameter (value and
-    unit, ``values`` overriding the defaults) and the per-pulse results."""
+    unit, ``values`` overriding the defaults of ``occupant``'s model, default m50) and the
+    per-pulse results. ``values`` naming parameters the model no longer has, or missing some it
+    has now (a model changed since), are logged."""
     from seattune.model.system import model_parameters
 
-    decl = model_parameters(seat, controller=controller)
+    decl = model_parameters(seat, controller=controller, **({"occupant_name": occupant} if occupant else {}))
     full = {p.name: p.default for p in decl}
     full.update(values)
+    gone = sorted(set(values) - set(full))
+    if gone:
+        log.warning("parameters the model no longer has, left out: %s", ", ".join(gone[:10]))
     prov = {**provenance, "seat": seat, **({"controller": controller} if controller else {}), "package_version": __version__, "git_commit": git_commit(),
             "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
     return {"provenance": prov, "objectives": dict(objectives),

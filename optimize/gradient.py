@@ -225,11 +225,15 @@ def prepare(study: StudyDefinition, storage_url: str, hybrid: bool, allow_change
 
 def record_trial(ostudy, study, problem, design, ev, attrs: dict):
     """Add one exact evaluation to the study now (a killed run keeps what it recorded), with the
-    user attributes ``attrs`` beside the constraints, feasibility and the study's definition hash."""
+    user attributes ``attrs`` beside the constraints, feasibility, the study's definition hash and
+    the parameters it simulated with (:mod:`seattune.optimize._provenance`)."""
+    from seattune.optimize import _provenance
+
+    resolved = _provenance.recorder_for(study).attrs(ostudy, problem.parameters(design))
     trial = optuna.trial.create_trial(
         params=design, distributions={v.name: _distribution(v) for v in study.variables},
         values=list(ev.values), system_attrs={"constraints": list(ev.constraints)},  # as record_constraints
-        user_attrs={**attrs, "constraints": dict(zip(problem.constraint_names, ev.constraints)),
+        user_attrs={**attrs, **resolved, "constraints": dict(zip(problem.constraint_names, ev.constraints)),
                     "feasible": ev.feasible, _definition.TRIAL_ATTR: study.file_sha256})
     ostudy.add_trial(trial)
     return ostudy.trials[-1]

@@ -26,7 +26,11 @@ def export(study, which, out_file, storage, results_dir):
     """Export a trial's parameter set, with provenance, for a prototype or another simulator.
 
     The trial's study definition (fixed values, pulses) is the one kept in the study's storage
-    for that trial, not the study file as it is now."""
+    for that trial, not the study file as it is now. The parameters are the ones the trial
+    stored (every model parameter it simulated with) and the results the ones it recorded:
+    nothing is simulated again. The file's provenance names the occupant, controller, protocol
+    and model hash; a model changed since the trial ran is warned about (model_changed). A trial
+    of an old journal, which stores no parameter vector, is simulated again (with a warning)."""
     from seattune.errors import InputError
     from seattune.optimize import _definition
     from seattune.optimize._store import open_study
@@ -74,10 +78,54 @@ def _choose(ostudy, which: str) -> list:
 
 
 def _write(path: Path, ostudy, t, definition) -> None:
+    """Write trial ``t`` from what it stored (every parameter it simulated with, its per-pulse
+    results); a trial from before trials stored their parameters is simulated again instead."""
+    from seattune.optimize import _provenance
+    from seattune.optimize._records import pulse_records
+    from seattune.optimize.export import parameter_document, write_parameter_file
+
+    stored = _provenance.resolved_values(ostudy, t)
+    if stored is None:
+        log.warning("trial %d of %s stores no parameter vector (recorded before seattune kept them): simulating "
+                    "it again, with today's defaults for every parameter the study did not set", t.number,
+                    ostudy.study_name)
+        _write_resimulated(path, ostudy, t, definition)
+        return
+    values, base = stored
+    now = _provenance.model_hash(base["seat"], base["controller"], base["occupant"])
+    if now != base["model_hash"]:
+        log.warning("trial %d of %s ran with model %s; the model is now %s (its equations or structure changed): the "
+                    "file holds the trial's parameters, but simulating them now may not give the trial's results",
+                    t.number, ostudy.study_name, base["model_hash"], now)
+    bases = t.user_attrs[_provenance.RESOLVED_ATTR]["bases"]
+    provenance = {"study": ostudy.study_name, "study_file": str(definition.path),
+                  "study_file_sha256": t.user_attrs.get("study_sha256") or definition.file_sha256,
+                  "trial": t.number, "seed": definition.seed, "feasible": bool(t.user_attrs.get("feasible")),
+                  "parameters_from": "stored with the trial (not simulated again)",
+                  "occupant": base["occupant"], **({"occupants": list(bases)} if len(bases) > 1 else {}),
+                  "protocol": base["protocol"], "model_hash": base["model_hash"], "model_hash_now": now,
+                  "model_changed": now != base["model_hash"],
+                  # the file holds the trial's parameters exactly: simulating them reproduces the
+                  # trial where the model is the one it ran with
+                  "reproduced": now == base["model_hash"], "trial_package_version": base["package_version"],
+                  "trial_git_commit": base["git_commit"]}
+    results = [{"name": r["name"], "limits": r.get("limits"), "score": r.get("score"),
+                **({"criteria": dict(r["criteria"])} if r.get("criteria") else {})}
+               for r in pulse_records(t.user_attrs.get("pulses"))]
+    write_parameter_file(path, parameter_document(seat=base["seat"], controller=base["controller"], values=values,
+                                                  provenance=provenance, objectives=_objectives(ostudy, t),
+                                                  results=results, occupant=base["occupant"]))
+
+
+def _objectives(ostudy, t) -> dict:
+    names = ostudy.user_attrs.get("objectives") or [f"objective_{i}" for i in range(len(ostudy.directions))]
+    return dict(zip(names, t.values))
+
+
+def _write_resimulated(path: Path, ostudy, t, definition) -> None:
     from seattune.optimize.export import parameter_document, write_parameter_file
     from seattune.optimize.problem import TuningProblem
 
-    names = ostudy.user_attrs.get("objectives") or [f"objective_{i}" for i in range(len(ostudy.directions))]
     problem = TuningProblem(definition)
     values = problem.parameters(dict(t.params))  # model parameters (step variables resolved)
     ev = problem.evaluate(dict(t.params))  # the per-pulse criteria, recomputed
@@ -87,9 +135,10 @@ def _write(path: Path, ostudy, t, definition) -> None:
                     t.number, list(ev.values), list(t.values))
     provenance = {"study": ostudy.study_name, "study_file": str(definition.path),
                   "study_file_sha256": definition.file_sha256, "trial": t.number,
-                  "seed": definition.seed, "feasible": bool(t.user_attrs.get("feasible")), "reproduced": reproduced}
+                  "seed": definition.seed, "feasible": bool(t.user_attrs.get("feasible")), "reproduced": reproduced,
+                  "parameters_from": "simulated again; parameters the study did not set: today's defaults"}
     results = [{"pulse": ev_p.number if ev_p.number is not None else 0, "name": ev_p.pulse, "limits": ev_p.limits,
                 "score": ev_p.score.get("points"), "criteria": dict(ev_p.criteria)} for ev_p in ev.pulses]
     write_parameter_file(path, parameter_document(seat=definition.seat, controller=definition.controller,
                                                   values=values, provenance=provenance,
-                                                  objectives=dict(zip(names, t.values)), results=results))
+                                                  objectives=_objectives(ostudy, t), results=results))
