@@ -133,3 +133,16 @@ def test_an_old_journal_without_stored_parameters_is_simulated_again_with_a_warn
     assert "stores no parameter vector" in caplog.text
     prov = tomllib.loads(out.read_text())["provenance"]
     assert prov["parameters_from"].startswith("simulated again") and prov["reproduced"] is True
+
+
+def test_the_committed_parameter_files_match_their_study_files():
+    """results/robust's exported files name the hash of the study file they came from: it is
+    the hash of that file as committed (a comment added to it later had broken this)."""
+    from pathlib import Path
+
+    from seattune.optimize.study import load_study
+
+    root = Path(__file__).resolve().parents[1]
+    for name in ("best.toml", "quickstart_best.toml"):
+        prov = tomllib.loads((root / "results" / "robust" / name).read_text())["provenance"]
+        assert load_study(root / prov["study_file"]).file_sha256 == prov["study_file_sha256"], name
