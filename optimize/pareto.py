@@ -54,7 +54,12 @@ def feasible_front(study) -> list:
     numbers = {t.number for t in feasible}
     best = study.best_trials if feasible else []
     if any(t.number not in numbers for t in best):
-        scratch = optuna.create_study(directions=study.directions)
+        verbosity = optuna.logging.get_verbosity()
+        optuna.logging.set_verbosity(optuna.logging.WARNING)  # no "a new study created" line
+        try:
+            scratch = optuna.create_study(directions=study.directions)
+        finally:
+            optuna.logging.set_verbosity(verbosity)
         scratch.add_trials([optuna.trial.create_trial(values=list(t.values), user_attrs={"number": t.number})
                             for t in feasible])
         keep = {t.user_attrs["number"] for t in scratch.best_trials}

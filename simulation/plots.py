@@ -114,7 +114,8 @@ def posture_geometry(P: np.ndarray, occupant: str = "m50",
     P = np.asarray(P, dtype=float)
     occ = occ_mod.load_occupant(occupant)
     par = dict(parameters) if parameters is not None else {}
-    if not {"seat.headrest.gap", "seat.seatback.offset", "seat.seatpan.angle", "seat.seatpan.preload_depth"} <= set(par):
+    used = {"seat.headrest.gap", "seat.seatback.offset", "seat.seatpan.angle", "seat.seatpan.preload_depth"}
+    if not used <= set(par):
         from seattune.model.system import model_parameters  # the calibrated defaults
 
         par = {**{prm.name: prm.default for prm in model_parameters("passive", occupant_name=occupant)}, **par}
@@ -232,7 +233,7 @@ def plot_neck_loads(runs: Mapping[str, Mapping[str, np.ndarray]], title: str,
         for name, t_peak, value, _ in peaks:
             ax.annotate(f"{name} {abs(value):.0f} {unit}" if unit == "N" else f"{name} {abs(value):.1f} {unit}",
                         xy=(t_peak * 1e3, value), xytext=(6, 6 if value >= 0 else -6), textcoords="offset points",
-                        fontsize=7, va="bottom" if value >= 0 else "top", gid=f"scored {name}",
+                        fontsize=9, va="bottom" if value >= 0 else "top", gid=f"scored {name}",
                         arrowprops={"arrowstyle": "-", "lw": 0.6, "color": "0.3"})
         if peaks:
             w, t_first = peaks[0][3], np.asarray(first["time_s"]) * 1e3
@@ -317,7 +318,8 @@ def plot_postures(frames: Sequence[tuple[str, float, np.ndarray]], title: str,
     draws :func:`posture_geometry` (``occupant`` and the model ``parameters`` of the run): the
     occupant's body surface (its contact circles; the head is the head-back circle) over its
     spine, the seat-pan and seatback foam surfaces and the head restraint's front face where the
-    model has them, so contact shows as touching outlines. The figure is 16 cm wide, three frames a row, every text at least 9 pt.
+    model has them, so contact shows as touching outlines. The figure is 16 cm wide, three frames
+    a row, every text at least 9 pt.
     """
     frames = sorted(frames, key=lambda f: f[1])
     n = len(frames)
