@@ -23,13 +23,34 @@ SMOOTHING_EPS = Parameter(
 """The smoothing width as a model input (``ModelOptions(smoothing_input=True)``)."""
 
 
+SWITCH_SITES = {
+    "akpc": "rule (7): the theta_i thresholds, x_bar and the rebound test select a_d (controller)",
+    "sliding": "the latched 'seat-pan sliding' flag (start_stroke) that gates the error integral and the voltage",
+    "held": "the profile held at the floor's velocity (v_d would outrun it) or at the end stop",
+    "effective_mass": "(14): M_TE held where the sensed acceleration is below a_min, limited to [M_seat, M_T]",
+    "damper_sign": "(16): sgn(F_MR)",
+    "damper_clip": "(16): the voltage limited to [u_min, u_max]",
+    "contact": "the foam contact law: max(0, .) of the penetration and of the force, the damping ramp",
+}
+"""Named switch sites that an experiment may smooth one at a time (``ModelOptions.switch_eps``,
+``benchmarks/roughness.py``): which switch makes the exact objective rough. Not for evaluation."""
+
+
 class Switches:
     """Non-smooth functions, exact (``eps == 0``) or smoothed with width ``eps * scale``.
 
     ``eps`` may be a CasADi symbol (the smooth model with the width as an input): then every
-    switch is the smooth one, and ``eps`` must be positive where it is evaluated."""
+    switch is the smooth one, and ``eps`` must be positive where it is evaluated.
 
-    def __init__(self, eps=0.0):
+    ``sites`` (experiments only): site name of :data:`SWITCH_SITES` -> its own eps; the code of
+    that site asks for ``sw.site(name)`` and gets those switches, every other site ``self``."""
+
+    def __init__(self, eps=0.0, sites=None):
+        self._sites = {}
+        for name, site_eps in dict(sites or {}).items():
+            if name not in SWITCH_SITES:
+                raise ValueError(f"unknown switch site {name!r}; expected one of {sorted(SWITCH_SITES)}")
+            self._sites[name] = Switches(site_eps)
         if isinstance(eps, (ca.SX, ca.MX)):
             self.eps = eps
             self._exact = False
@@ -42,6 +63,13 @@ class Switches:
     @property
     def exact(self) -> bool:
         return self._exact
+
+    def site(self, name: str) -> "Switches":
+        """The switches of site ``name`` (:data:`SWITCH_SITES`): its own when an experiment set
+        one, else these."""
+        if name not in SWITCH_SITES:
+            raise ValueError(f"unknown switch site {name!r}; expected one of {sorted(SWITCH_SITES)}")
+        return self._sites.get(name, self)
 
     def sign(self, x, scale: float):
         """sign(x); smooth: tanh(x / w)."""

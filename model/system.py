@@ -33,7 +33,7 @@ from seattune.model import _recursive, damper, occupant, seat
 from seattune.model.seats import SEATS, seat_kind
 from seattune.model.controllers import DEFAULT_CONTROLLER, SENSED, STANDARD_OUTPUTS, get_controller
 from seattune.model._planar import perp, rot, vec
-from seattune.model._smooth import SMOOTHING_EPS, Switches
+from seattune.model._smooth import SMOOTHING_EPS, SWITCH_SITES, Switches
 from seattune.errors import InputError
 from seattune.model.parameters import Parameter, ParameterSet, read_parameter_values
 
@@ -81,6 +81,11 @@ class ModelOptions:
     """The semiactive seat's controller (a name in ``seattune.model.controllers.CONTROLLERS``;
     None: ``paper``). The passive seat has none."""
 
+    switch_eps: tuple = ()
+    """Experiment only (the roughness diagnosis, ``benchmarks/roughness.py``): ``((site, eps), ...)``
+    smooths only the named switch sites (``model/_smooth.py`` SWITCH_SITES) with width
+    ``eps x scale``, every other switch as ``smoothing`` says. () (the default): no site apart."""
+
     occupant: str = "m50"
     """The occupant (a data file ``model/occupants/<name>.toml``: ``m50``, the default and the
     only calibrated one, ``f05``, ``m95``); its posture and contact circles are structure, its
@@ -104,6 +109,9 @@ class ModelOptions:
         if self.smoothing < 0:
             raise ValueError(f"smoothing must be >= 0, got {self.smoothing}")
         occupant.load_occupant(self.occupant)  # an unknown name: InputError listing the choices
+        for site, site_eps in self.switch_eps:
+            if site not in SWITCH_SITES or not site_eps > 0:
+                raise ValueError(f"switch_eps: expected (site in {sorted(SWITCH_SITES)}, eps > 0), got {(site, site_eps)}")
         if self.smoothing_input and self.smoothing != 0:
             raise ValueError("smoothing_input=True takes the width as an input: smoothing must be 0")
 
@@ -153,7 +161,9 @@ class SeatModel:
                                        self.options.controller, occ.name],
                            "states": self.states, "parameters": [p.name for p in self.parameters],
                            "occupant": occ.structure(), "version": 2,
-                           **({"smoothing_input": True} if self.options.smoothing_input else {})}, sort_keys=True)
+                           **({"smoothing_input": True} if self.options.smoothing_input else {}),
+                           **({"switch_eps": [list(x) for x in self.options.switch_eps]} if self.options.switch_eps else {})},
+                          sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -241,7 +251,8 @@ class _Builder:
         self.ctrl = get_controller(options.controller) if options.controller else None
         self.p_sym = ca.SX.sym("p", len(self.params))
         self.p = {prm.name: self.p_sym[i] for i, prm in enumerate(self.params)}
-        self.sw = Switches(self.p[SMOOTHING_EPS.name] if options.smoothing_input else options.smoothing)
+        self.sw = Switches(self.p[SMOOTHING_EPS.name] if options.smoothing_input else options.smoothing,
+                           sites=dict(options.switch_eps))
         self.semi = seat_kind(options.seat).absorber == "mr_damper"
         names = [*seat.COORDINATES, *occupant.COORDINATES]
         self.nq = len(names)
@@ -446,7 +457,7 @@ class _Builder:
         return Q
 
     def _foam_force(self, surface, d, d_rate):
-        p, sw = self.p, self.sw
+        p, sw = self.p, self.sw.site("contact")
         dp = sw.pos(d, 1e-3)
         f_el = p[f"seat.{surface}.k"] * dp + p[f"seat.{surface}.k_bottom"] * sw.pos(d - p[f"seat.{surface}.depth"], 1e-3) ** 2
         loading = sw.tanh(d_rate / p["seat.foam.v_ref"])  # always smooth: hysteresis switch

@@ -83,7 +83,7 @@ PARAMETERS: tuple[Parameter, ...] = (
 def sliding_flag(p, active, seatpan_rear, sw: Switches):
     """1 once the seat-pan has been sensed sliding (rearward slide above
     ``control.start_stroke``), latched by the state ``active``."""
-    return _either(active, sw.step(seatpan_rear - p["control.start_stroke"], 1e-4))
+    return _either(active, sw.site("sliding").step(seatpan_rear - p["control.start_stroke"], 1e-4))
 
 
 def akpc_acceleration(p, theta_r, theta_r_rate, seatpan_rear, sw: Switches):
@@ -92,6 +92,7 @@ def akpc_acceleration(p, theta_r, theta_r_rate, seatpan_rear, sw: Switches):
     theta_r: recliner rotation from its initial angle (rad, rearward positive);
     theta_r_rate: its rate (rad/s); seatpan_rear: rearward seat-pan displacement (m).
     """
+    sw = sw.site("akpc")
     a_d = p["control.g_lim"]  # theta_r below theta_1
     for i in range(1, 6):  # the largest theta_i exceeded wins
         a_d = sw.select(theta_r - p[f"control.theta{i}"], p[f"control.a{i}"], a_d, 2e-3)
@@ -110,6 +111,7 @@ def _either(a, b):
 def effective_mass(p, seatback_force, accel, previous, sw: Switches):
     """M_TE (kg) from (14): M_seat + Ksb F_sensor / a, limited to [M_seat, M_T]; where the
     sensed acceleration ``accel`` is below ``control.a_min`` the ``previous`` value is held."""
+    sw = sw.site("effective_mass")
     F_L = p["control.Ksb"] * seatback_force
     safe_a = sw.max(accel, p["control.a_min"], 1.0)
     m = p["control.M_seat"] + F_L / safe_a
@@ -119,8 +121,8 @@ def effective_mass(p, seatback_force, accel, previous, sw: Switches):
 
 def damper_voltage(p, F_c, F_mr, sw: Switches):
     """Damper controller (16): u = clip(K_MR (F_c - F_MR) sgn(F_MR), u_min, u_max) in V."""
-    w = p["control.K_MR"] * (F_c - F_mr) * sw.sign(F_mr, 100.0)
-    return sw.clip(w, p["damper.u_min"], p["damper.u_max"], 0.5)
+    w = p["control.K_MR"] * (F_c - F_mr) * sw.site("damper_sign").sign(F_mr, 100.0)
+    return sw.site("damper_clip").clip(w, p["damper.u_min"], p["damper.u_max"], 0.5)
 
 
 def control_update(p, c: dict, sensed: dict, dt_control, sw: Switches) -> dict:
@@ -137,8 +139,9 @@ def control_update(p, c: dict, sensed: dict, dt_control, sw: Switches) -> dict:
     # profile integrators (forward Euler at the control rate, as a digital controller), held at
     # the floor's velocity where the profile would outrun it, and at the end stop
     v_d_run = c["v_d"] + c["a_d"] * dt_control
-    at_stop = sw.step(sensed["seatpan_rear"] - p["control.stroke_limit"], 1e-3)
-    held = _either(sw.step(v_d_run - sensed["v_floor"], 0.05), at_stop)  # scale: ~a_d x 1 ms
+    hold = sw.site("held")
+    at_stop = hold.step(sensed["seatpan_rear"] - p["control.stroke_limit"], 1e-3)
+    held = _either(hold.step(v_d_run - sensed["v_floor"], 0.05), at_stop)  # scale: ~a_d x 1 ms
     v_d = held * sensed["v_floor"] + (1 - held) * v_d_run
     x_d = c["x_d"] + c["v_d"] * dt_control
     a_ff = held * sensed["a_floor"] + (1 - held) * a_d   # desired acceleration of the profile
