@@ -214,6 +214,33 @@ class LineScan:
         return rows
 
 
+def compare_criteria(scan: "LineScan", variant: Variant, echo=print) -> list[dict]:
+    """Every criterion and the points of each of ``scan``'s pulses at the study's fixed values
+    over the model defaults, exact against ``variant`` (and the run time per pulse of each)."""
+    out = []
+    for v in (Variant("exact"), variant):
+        sim = scan.simulator(v)
+        for pulse, lim in zip(scan.pulses, scan.limits):
+            sim.run(pulse, dict(scan.study.fixed))  # compiled and warm before the timing
+            t0 = time.perf_counter()
+            ts = sim.run(pulse, dict(scan.study.fixed)).timeseries
+            dt = time.perf_counter() - t0
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                crit = criteria_of(ts, Exact(), scan.protocol.criterion_windows)
+            pts, margin = pulse_points(Exact(), crit, lim, scan.margin_weight)
+            out.append({"variant": v.name, "pulse": pulse.name, "seconds": dt, "points": pts,
+                        "margin": margin, **crit})
+    base = {r["pulse"]: r for r in out if r["variant"] == "exact"}
+    for r in out:
+        if r["variant"] != "exact":
+            b = base[r["pulse"]]
+            echo(f"{r['pulse']}: " + ", ".join(
+                f"{k} {b[k]:.4g} -> {r[k]:.4g}" for k in r if k not in ("variant", "pulse")
+                and isinstance(r[k], float) and math.isfinite(r[k]) and math.isfinite(b[k])))
+    return out
+
+
 def summarise(rows: dict[str, list[dict]], seconds_per_pulse: dict) -> list[dict]:
     """One summary row per (variant, quantity): objective, ``<pulse>.points``, ``<pulse>.<criterion>``."""
     out = []
@@ -227,6 +254,43 @@ def summarise(rows: dict[str, list[dict]], seconds_per_pulse: dict) -> list[dict
             out.append({"variant": name, "quantity": key, **line_summary(vals),
                         "seconds_per_pulse": seconds_per_pulse.get(name, math.nan)})
     return out
+
+
+def markdown_table(summary_files) -> str:
+    """The per-variant table of docs/model.md from ``<tag>_summary.json`` files (one line each):
+    the objective's TV/net, slope sign changes and largest jump per line, and per line the
+    criteria whose TV/net (mean over the pulses, each capped at 50) the variant lowers by more
+    than a quarter against ``exact`` (the criteria that source makes rough) or raises by more."""
+    lines = [json.loads(Path(f).read_text()) for f in summary_files]
+    names = list(dict.fromkeys(s["variant"] for d in lines for s in d["summary"]))
+    head = "| variant | " + " | ".join(f"{d['scan']['param']} obj. TV/net (sign ch., max jump) | rougher without it / smoother"
+                                       for d in lines) + " |"
+    out = [head, "|" + "---|" * (1 + 2 * len(lines))]
+
+    def crit_means(d, variant):
+        acc: dict = {}
+        for s in d["summary"]:
+            if s["variant"] == variant and "." in s["quantity"]:
+                c = s["quantity"].split(".", 1)[1]
+                acc.setdefault(c, []).append(min(s["tv_over_net"], 50.0))
+        return {c: float(np.mean(v)) for c, v in acc.items()}
+
+    for name in names:
+        cells = []
+        for d in lines:
+            obj = [s for s in d["summary"] if s["variant"] == name and s["quantity"] == "objective"]
+            if not obj:
+                cells += ["-", "-"]
+                continue
+            o = obj[0]
+            cells.append(f"{o['tv_over_net']:.2f} ({o['sign_changes']}, {o['max_jump']:.3f})")
+            base, mine = crit_means(d, "exact"), crit_means(d, name)
+            lower = [f"{c} {base[c]:.1f}->{mine[c]:.1f}" for c in mine if c in base and mine[c] < 0.75 * base[c]]
+            higher = [f"{c} {base[c]:.1f}->{mine[c]:.1f}" for c in mine if c in base and mine[c] > 1.33 * base[c]]
+            cells.append(("smoother: " + ", ".join(lower) if lower else "") + ("; rougher: " + ", ".join(higher) if higher else "")
+                         if name != "exact" else ", ".join(f"{c} {v:.1f}" for c, v in sorted(base.items(), key=lambda kv: -kv[1])[:6]))
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
@@ -254,7 +318,14 @@ def main(argv=None) -> int:
     ap.add_argument("--eps", type=float, default=1.0, help="smoothing width of the model's sites and the score (x each switch's scale)")
     ap.add_argument("--time-max-eps", type=float, default=0.1, help="temperature of the smooth time maxima (x each criterion's scale)")
     ap.add_argument("--out", default="results/gradient/roughness")
+    ap.add_argument("--compare", default=None, metavar="VARIANT",
+                    help="instead of a line: every criterion of --pulses at the study's start, exact against VARIANT")
+    ap.add_argument("--table", nargs="+", default=None, metavar="SUMMARY_JSON",
+                    help="print the markdown table of these summaries and exit")
     a = ap.parse_args(argv)
+    if a.table:
+        print(markdown_table(a.table))
+        return 0
     try:
         table = variants(a.eps, a.time_max_eps)
         chosen = list(table) if a.variants == "all" else a.variants.split(",")
@@ -265,6 +336,14 @@ def main(argv=None) -> int:
             raise InputError("--points/--lower/--upper", f"{a.points} points on [{a.lower}, {a.upper}]: "
                              "expected >= 3 points, lower < upper (> 0 unless --linear)")
         scan = LineScan(a.study, a.pulses)
+        if a.compare is not None:
+            if a.compare not in table:
+                raise InputError("--compare", f"{a.compare}: expected one of {', '.join(table)}")
+            rows = compare_criteria(scan, table[a.compare], echo=lambda s: print(s, flush=True))
+            out = Path(a.out)
+            out.mkdir(parents=True, exist_ok=True)
+            write_csv(out / f"compare_{a.compare}.csv", rows)
+            return 0
         xs = np.linspace(a.lower, a.upper, a.points) if a.linear else np.geomspace(a.lower, a.upper, a.points)
         rows = scan.run(a.param, xs, [table[n] for n in chosen], echo=lambda s: print(s, flush=True))
     except InputError as exc:
