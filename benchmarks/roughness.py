@@ -102,6 +102,15 @@ def variants(eps: float, time_max_eps: float = 0.1) -> dict[str, Variant]:
     return {v.name: v for v in out}
 
 
+def combined(table: dict[str, Variant], name: str) -> Variant:
+    """``a+b+...``: the variants a, b, ... at once (sites joined, the shortest control period,
+    the smoothing of the criteria and the score of whichever sets it)."""
+    parts = [table[n] for n in name.split("+")]
+    return Variant(name, sites=tuple(dict(s for v in parts for s in v.sites).items()),
+                   control_period_s=min(v.control_period_s for v in parts),
+                   time_max_eps=max(v.time_max_eps for v in parts), score_eps=max(v.score_eps for v in parts))
+
+
 def line_summary(values) -> dict:
     """TV, net change, TV/net, slope sign changes and largest single jump of a sequence."""
     f = np.asarray(values, dtype=float)
@@ -314,7 +323,8 @@ def main(argv=None) -> int:
     ap.add_argument("--points", type=int, default=41)
     ap.add_argument("--linear", action="store_true", help="linearly spaced points (default: log-spaced)")
     ap.add_argument("--pulses", default="all", help="all, variants (the 7 rough 24 km/h pulses, SN16, TR24) or a comma list")
-    ap.add_argument("--variants", default="exact", help="comma list, or all: " + ", ".join(variants(1.0)))
+    ap.add_argument("--variants", default="exact",
+                    help="comma list (a+b: both at once), or all: " + ", ".join(variants(1.0)))
     ap.add_argument("--eps", type=float, default=1.0, help="smoothing width of the model's sites and the score (x each switch's scale)")
     ap.add_argument("--time-max-eps", type=float, default=0.1, help="temperature of the smooth time maxima (x each criterion's scale)")
     ap.add_argument("--out", default="results/gradient/roughness")
@@ -329,9 +339,11 @@ def main(argv=None) -> int:
     try:
         table = variants(a.eps, a.time_max_eps)
         chosen = list(table) if a.variants == "all" else a.variants.split(",")
-        bad = [n for n in chosen if n not in table]
+        bad = [n for n in chosen if any(part not in table for part in n.split("+"))]
         if bad:
-            raise InputError("--variants", f"{','.join(bad)}: expected a comma list of {', '.join(table)} or all")
+            raise InputError("--variants", f"{','.join(bad)}: expected a comma list of {', '.join(table)} "
+                             "(or several joined by +) or all")
+        table.update({n: combined(table, n) for n in chosen if "+" in n})
         if a.points < 3 or not (0 < a.lower < a.upper or (a.linear and a.lower < a.upper)):
             raise InputError("--points/--lower/--upper", f"{a.points} points on [{a.lower}, {a.upper}]: "
                              "expected >= 3 points, lower < upper (> 0 unless --linear)")

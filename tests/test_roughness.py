@@ -82,3 +82,10 @@ def test_cli_rejects_an_unknown_variant(capsys):
     assert R.main(["--variants", "exact,bogus", "--out", "unused"]) == 2
     err = capsys.readouterr().err
     assert "--variants" in err and "bogus" in err
+
+
+def test_variants_combine_with_plus():
+    table = R.variants(1.0)
+    v = R.combined(table, "control_0.1ms+smooth_held+smooth_score")
+    assert v.control_period_s == 1e-4 and v.sites == (("held", 1.0),) and v.score_eps == 1.0 and v.time_max_eps == 0
+    assert v.simulation != table["exact"].simulation
