@@ -147,14 +147,17 @@ def _schema_lock(url: str):
 
 
 @contextlib.contextmanager
-def sole_run(storage_url: str):
+def sole_run(storage_url: str, *, keep_lock_files: bool = True):
     """Hold a journal or SQLite file for this run alone: failing the trials left RUNNING there is
-    safe only while no other command works on it. RDB servers need no such hold (heartbeat)."""
+    safe only while no other command works on it. RDB servers need no such hold (heartbeat).
+    ``keep_lock_files=False`` (a one-off command on a file): the lock files it had to create are
+    removed after."""
     if "://" in storage_url and not storage_url.startswith("sqlite:///"):
         yield
         return
     path = Path(storage_url if "://" not in storage_url else storage_url[len("sqlite:///"):])
     lock = path.with_name(path.name + ".run-lock")
+    made = [] if keep_lock_files else [p for p in (lock, workers_lock(path)) if not p.exists()]
     lock.parent.mkdir(parents=True, exist_ok=True)
     with open(lock, "a+b") as fh:
         try:
@@ -169,6 +172,9 @@ def sole_run(storage_url: str):
                                               "still running on this file; wait for them or stop them (kill PID)")
             yield
         finally:
+            for p in made:  # while still held: a command that opened it meanwhile was refused
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 

@@ -237,16 +237,26 @@ def _summary(ostudy, definition) -> str:
 @click.command("repair-journal")
 @click.argument("journal", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 def repair_journal(journal):
-    """Drop the records a full disk or a crash cut off in a study's journal file (the file as it
-    was is kept beside it); complete trials are kept. Run it while no `seattune tune` runs on it."""
-    from seattune.optimize._journal import repair
-    from seattune.optimize._runner import sole_run
+    """Repair a study's journal file: drop cut-off records, foreign lines and copied blocks,
+    rebuild lost creation records, fail the trials left RUNNING (docs/faults.md). Every complete
+    trial whose records survive is kept; the file as it was is kept beside it. A file that is not
+    an Optuna journal is refused and left as it is. Run it while no `seattune tune` runs on it."""
+    from seattune.optimize._journal import read_journal, repair
+    from seattune.optimize._runner import fail_stale_trials, open_storage, sole_run
 
-    with sole_run(str(journal.resolve())):
-        damage, saved = repair(journal)
-    if not damage:
-        click.echo(f"{journal}: no cut-off record; nothing to repair")
+    path = journal.resolve()
+    read_journal(path)  # refuses a device, a pipe or an oversized file before any lock file is made beside it
+    with sole_run(str(path), keep_lock_files=False):
+        damage, saved = repair(path)
+        left = 0
+        if not damage:  # a healthy journal: only the trials a killed run left RUNNING
+            import optuna
+
+            storage = open_storage(str(path), heartbeat=False)
+            for s in storage.get_all_studies():
+                left += fail_stale_trials(optuna.load_study(study_name=s.study_name, storage=storage))
+    if damage:
+        click.echo(f"{journal}: {damage.describe()}; the file as it was: {saved}")
     else:
-        click.echo(f"{journal}: dropped {damage.cut} cut-off record(s) from line {damage.line} on, kept "
-                   f"{damage.recovered} record(s) appended after them; the file as it was: {saved}")
-
+        click.echo(f"{journal}: no cut-off, foreign or copied record; nothing to repair"
+                   + (f"; marked {left} trial(s) left RUNNING by an interrupted run FAIL" if left else ""))
