@@ -120,6 +120,8 @@ def run_trials(ostudy: optuna.Study, objective: Callable, *, storage, lock: Budg
                 state, error = TrialState.FAIL, exc
                 if not isinstance(exc, Exception):  # a stop signal: say so in the trial
                     trial.set_user_attr("error", str(exc) or type(exc).__name__)
+                elif "error" not in trial.user_attrs:  # every failure this loop makes names its reason
+                    trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
         frozen = ostudy.tell(trial, values) if state is None else ostudy.tell(trial, state=state)
         ran += 1
         if frozen.state == TrialState.COMPLETE:

@@ -96,10 +96,12 @@ def open_storage(url: str, *, heartbeat: bool = True, heartbeat_interval_s: int 
         raise InputError("--storage", f"{redact(url)}: the password holds an '@': percent-encode it as %40 "
                                       "(and ':' as %3A, '/' as %2F), as in any URL")
     if "://" not in url:
-        from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock, JournalStorage
+        from optuna.storages.journal import JournalFileOpenLock, JournalStorage
+
+        from seattune.optimize._journal_backend import CheckedJournalBackend
 
         Path(url).parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(url, lock_obj=JournalFileOpenLock(url)))
+        return JournalStorage(CheckedJournalBackend(url, lock_obj=JournalFileOpenLock(url)))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -283,7 +285,18 @@ def make_objective(study: StudyDefinition, problem: TuningProblem):
 def _work(study: StudyDefinition, storage_url: str, total: int | None, timeout_s: float | None,
           heartbeat: tuple, progress: bool, client=None) -> int:
     """One worker: join the study, seed the sampler from the worker's ordinal, run trials."""
+    from seattune.optimize._journal_backend import JournalCorrupt, fail_own_trials
+
     storage = open_storage(storage_url, heartbeat_interval_s=heartbeat[0], grace_period_s=heartbeat[1])
+    try:
+        return _work_on(study, storage_url, storage, total, timeout_s, progress, client)
+    except JournalCorrupt as exc:  # another program wrote to the journal: fail this process's trials, stop
+        failed = fail_own_trials(storage, f"the run stopped: {exc.where} is not a journal record")
+        note = f" (this run's trial(s) {', '.join(map(str, failed))} recorded as failed)" if failed else ""
+        raise JournalCorrupt(exc.path, exc.line, exc.why, note) from None
+
+
+def _work_on(study, storage_url, storage, total, timeout_s, progress, client) -> int:
     ostudy = create_or_load(study, storage)
     lock = BudgetLock(storage_url, storage, study.name)
     k = join(ostudy, lock)

@@ -6,30 +6,40 @@ record half-written, a trial told twice): they only note the request, and raise
 :class:`Interrupted` at once where that is safe -- while a trial's objective is being evaluated
 (:func:`evaluating`) -- or at the next check (:func:`check`). The trial loop then tells the
 trial FAIL with the reason. Worker processes also ask the kernel for SIGTERM when their parent
-dies (Linux ``PR_SET_PDEATHSIG``), so a SIGKILLed command leaves no orphans running.
+dies (Linux ``PR_SET_PDEATHSIG``), so a SIGKILLed command leaves no orphans running; their trials
+then record that the command died, not a SIGTERM nobody sent.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
 from typing import Iterator
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
-_state = {"signum": None, "evaluating": False}
+_state = {"signum": None, "evaluating": False, "parent": None, "orphaned": False}
 
 
 class Interrupted(BaseException):
     """A stop signal arrived (a BaseException, like KeyboardInterrupt: ``except Exception`` in
-    library code must not swallow it)."""
+    library code must not swallow it). Its text is what the interrupted trial records: the
+    signal, or, for the SIGTERM a worker gets when its command dies, that the command died."""
 
     def __init__(self, signum: int):
         self.signum = signum
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        parent = _state["parent"]
+        if _state["orphaned"]:
+            text = f"stopped: the seattune command (process {parent}) that started this worker died"
+        else:
+            text = f"interrupted by {signal.Signals(signum).name}"
+        super().__init__(text)
 
 
 def _handler(signum, frame) -> None:
+    if _state["signum"] is None and _state["parent"] is not None and signum == signal.SIGTERM:
+        _state["orphaned"] = os.getppid() != _state["parent"]  # the SIGTERM of PR_SET_PDEATHSIG
     _state["signum"] = _state["signum"] or signum
     if _state["evaluating"]:
         _state["evaluating"] = False
@@ -73,8 +83,10 @@ def evaluating() -> Iterator[None]:
         _state["evaluating"] = False
 
 
-def die_with_parent() -> None:
-    """Ask for SIGTERM when the parent process dies (Linux; elsewhere nothing happens)."""
+def die_with_parent(parent: int | None = None) -> None:
+    """Ask for SIGTERM when the parent process dies (Linux; elsewhere nothing happens). With
+    the ``parent``'s pid, a SIGTERM that comes when it is gone is told apart from a stop request."""
+    _state["parent"] = parent
     try:
         import ctypes
 

@@ -33,7 +33,9 @@ def open_study(spec: str, *, storage: str | None, results_dir: Path | None) -> t
         study = optuna.load_study(study_name=name, storage=open_storage(url, heartbeat=False))
     except KeyError:
         raise InputError(spec, f"no study named {name!r} in {redact(url)}") from None
-    except ValueError:  # JSONDecodeError included: a journal with a cut-off record
+    except InputError:  # a journal line that is not a record (_journal_backend.JournalCorrupt)
+        raise
+    except ValueError:  # a journal with a cut-off record
         damage = _journal.check(url) if "://" not in url else None
         if not damage:
             raise

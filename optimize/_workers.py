@@ -7,6 +7,10 @@ holds the storage's workers lock (shared) while it lives, so that a later run on
 is refused while one is left. A worker that dies of an error (a full disk) reports the reason
 on a queue before it exits. The command stops every worker when it receives a stop signal and
 reports a worker's failure as a :class:`~seattune.errors.Fault`: never exit 0 after a lost worker.
+A worker killed without a chance to record anything (SIGKILL, the OOM killer) is noticed at the
+next poll (:data:`POLL_S`): the command says so in one warning line (the worker's pid and
+trial), marks that trial FAIL with the reason and starts a worker in its place, at most as many
+times in a run as it has workers; the run then ends as any other.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ EXIT_ERROR = 3
 def _worker(study_file: str, study_text: str, storage_url: str, total, timeout_s, heartbeat: tuple,
             verbosity: int | None, log_level: int, parent: int, errors) -> None:
     """A spawned worker process (its definition is the parent's text, whatever the file holds now)."""
-    _signals.die_with_parent()
+    _signals.die_with_parent(parent)
     if os.getppid() != parent:  # the command died before the request took effect
         sys.exit(_exit_code(signal.SIGTERM))
     from seattune import _secrets
@@ -77,8 +81,9 @@ def run_processes(study, storage_url: str, total, timeout_s, heartbeat: tuple, n
     procs = [ctx.Process(target=_worker, args=args) for _ in range(n_jobs)]
     for p in procs:
         p.start()
+    replaced = []
     try:
-        _watch(procs, bar, study, storage_url)
+        _watch(procs, bar, study, storage_url, restart=lambda: _start(ctx, args), replaced=replaced, restarts=n_jobs)
     finally:
         if bar is not None:
             bar.close()
@@ -86,7 +91,7 @@ def run_processes(study, storage_url: str, total, timeout_s, heartbeat: tuple, n
     while not errors.empty():
         pid, reason = errors.get()
         reasons[pid] = reason
-    lost = [p for p in procs if p.exitcode != 0]
+    lost = [p for p in procs if p.exitcode != 0 and p not in replaced]
     if lost:
         first = lost[0]
         why = reasons.get(first.pid) or (f"killed by {signal.Signals(-first.exitcode).name}" if first.exitcode < 0
@@ -95,16 +100,36 @@ def run_processes(study, storage_url: str, total, timeout_s, heartbeat: tuple, n
                                      "completed trials are kept; fix the cause and run the same command to resume")
 
 
-def _watch(procs, bar, study, storage_url: str) -> None:
-    """Wait for the workers; on a stop signal, stop them all and raise Interrupted."""
+def _start(ctx, args):
+    p = ctx.Process(target=_worker, args=args)
+    p.start()
+    return p
+
+
+def _watch(procs, bar, study, storage_url: str, restart=None, replaced=None, restarts: int = 0) -> None:
+    """Wait for the workers; on a stop signal, stop them all and raise Interrupted. A worker
+    killed by a signal (it could record nothing: SIGKILL, the OOM killer) is noticed at the next
+    poll: its trial is marked FAIL with the reason, and a new worker takes its place (at most
+    ``restarts`` times in a run; after that the others go on, as the warning says)."""
     from seattune.optimize._runner import open_storage
 
-    ostudy = None
+    ostudy, handled, replaced = None, [], replaced if replaced is not None else []
     while any(p.is_alive() for p in procs):
         if _signals.requested() is not None:
             _stop(procs)
             _signals.check()
         time.sleep(POLL_S)
+        for p in [p for p in procs if p.exitcode is not None and p.exitcode < 0 and p not in handled]:
+            handled.append(p)
+            held = _fail_trials_of(p, study, storage_url)
+            what = f"while running trial {', '.join(map(str, held))}: marked FAIL" if held else "between trials"
+            if restart is not None and len(replaced) < restarts:
+                replaced.append(p)
+                procs.append(restart())
+                then = f"started worker {procs[-1].pid} in its place"
+            else:
+                then = f"going on with {sum(q.is_alive() for q in procs)} worker(s)"
+            log.warning("worker process %s died (killed by %s) %s; %s", p.pid, _signal_name(-p.exitcode), what, then)
         if bar is not None:
             try:
                 ostudy = ostudy or optuna.load_study(study_name=study.name,
@@ -115,6 +140,37 @@ def _watch(procs, bar, study, storage_url: str) -> None:
     for p in procs:
         p.join()
     _signals.check()  # a signal that came as the last worker ended
+
+
+def _signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+def _fail_trials_of(proc, study, storage_url: str) -> list[int]:
+    """Mark FAIL the RUNNING trials the dead worker ``proc`` recorded as its own (user attribute
+    ``worker``: host:pid/ordinal); returns their numbers."""
+    import socket
+
+    from optuna.trial import TrialState
+
+    from seattune.optimize._runner import open_storage
+
+    reason = f"worker process {proc.pid} was killed by {_signal_name(-proc.exitcode)} while running this trial"
+    tag = f"{socket.gethostname()}:{proc.pid}/"
+    try:
+        ostudy = optuna.load_study(study_name=study.name, storage=open_storage(storage_url, heartbeat=False))
+        held = [t for t in ostudy.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+                if str(t.user_attrs.get("worker", "")).startswith(tag)]
+        for t in held:
+            ostudy._storage.set_trial_user_attr(t._trial_id, "error", reason)
+            ostudy._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+    except Exception as exc:  # the storage is the run's: a failure here shows again in the workers
+        log.warning("could not record the trial of the dead worker %s: %s", proc.pid, exc)
+        return []
+    return [t.number for t in held]
 
 
 def _stop(procs) -> None:

@@ -230,8 +230,21 @@ def _summary(ostudy, definition) -> str:
         lines.append(f"Pareto set: {int(mask.sum())} trials: " + ", ".join(str(t.number) for t, m in zip(feas, mask) if m))
     failed = [t for t in trials if t.state.name == "FAIL"][:5]
     for t in failed:
-        lines.append(f"failed trial {t.number}: {t.user_attrs.get('error') or t.system_attrs.get('fail_reason', '?')}")
+        lines.append(f"failed trial {t.number}: {_fail_reason(t, trials)}")
     return "\n".join(lines)
+
+
+def _fail_reason(trial, trials) -> str:
+    """Why ``trial`` failed: its ``error`` attribute (seattune records one for every failure it
+    makes), else it was failed by another process's heartbeat check (PostgreSQL, MySQL: Optuna
+    records no reason), which names its retry where there is one."""
+    reason = trial.user_attrs.get("error") or trial.system_attrs.get("fail_reason")
+    if reason:
+        return reason
+    retry = next((t.number for t in trials if (t.system_attrs.get("retry_history") or [None])[-1] == trial.number),
+                 None)
+    return ("no heartbeat within the grace period: its worker was lost (failed by the heartbeat check"
+            + (f"; retried as trial {retry})" if retry is not None else ")"))
 
 
 @click.command("repair-journal")
