@@ -127,7 +127,11 @@ def test_workers_of_a_sigkilled_command_stop_and_record_their_trials(tmp_path):
     assert _gone(workers, 60), "orphaned workers kept running"
     trials = _trials(journal, "orphans")
     assert not [t for t in trials if t.state.name == "RUNNING"]
-    assert all(t.user_attrs.get("error") == "interrupted by SIGTERM" for t in trials if t.state.name == "FAIL")
+    # what the interrupted trials record is what happened: the command died (issue 20: it said
+    # "interrupted by SIGTERM", a signal nobody sent)
+    failed = [t for t in trials if t.state.name == "FAIL"]
+    assert all(t.user_attrs.get("error") == f"stopped: the seattune command (process {proc.pid}) that started this "
+               "worker died" for t in failed), [t.user_attrs.get("error") for t in failed]
 
 
 # ------------------------------------------------------------------ full disk
@@ -220,3 +224,84 @@ def test_a_run_is_refused_while_a_worker_of_an_earlier_run_is_alive(tmp_path):
         helper.wait()
     r = CliRunner().invoke(cli, ["-q", "tune", str(f), "--results", str(tmp_path)])
     assert r.exit_code == 0, r.output
+
+
+# ------------------------------------------------------------------ a worker lost
+def _worker_pid(trial) -> int:
+    return int(trial.user_attrs["worker"].split(":")[1].split("/")[0])  # host:pid/ordinal
+
+
+def test_a_sigkilled_worker_is_noticed_its_trial_failed_and_a_worker_started_in_its_place(tmp_path):
+    f = _study(tmp_path, "lost", 14, pulses="SN9,TR16,SN13")
+    journal = tmp_path / "lost" / "journal.log"
+    proc = _tune(f, tmp_path, "--n-jobs", "2")
+    _wait_for_complete(journal, "lost", 3, proc)
+    deadline = time.time() + 60
+    held = None
+    while held is None and time.time() < deadline:
+        running = [t for t in _trials(journal, "lost") if t.state.name == "RUNNING" and "worker" in t.user_attrs]
+        held = running[0] if running else None
+        time.sleep(0.02)
+    assert held is not None, "no trial running with its worker recorded"
+    pid = _worker_pid(held)
+    os.kill(pid, signal.SIGKILL)
+    killed = time.time()
+    while time.time() - killed < 10:
+        now = {t.number: t for t in _trials(journal, "lost")}
+        if now[held.number].state.name == "FAIL":
+            break
+        time.sleep(0.1)
+    noticed_s = time.time() - killed
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, (out, err)
+    warnings = [line for line in err.splitlines() if f"worker process {pid} died" in line]
+    assert len(warnings) == 1, err
+    assert f"killed by SIGKILL) while running trial {held.number}: marked FAIL; started worker" in warnings[0]
+    assert noticed_s < 5, f"the trial of the dead worker was failed {noticed_s:.1f} s after the kill"
+    trials = {t.number: t for t in _trials(journal, "lost")}
+    assert trials[held.number].state.name == "FAIL"
+    assert trials[held.number].user_attrs["error"] == f"worker process {pid} was killed by SIGKILL while running this trial"
+    assert len(trials) == 14 and not [t for t in trials.values() if t.state.name == "RUNNING"]
+    new = int(warnings[0].split("started worker ")[1].split()[0])
+    assert any(_worker_pid(t) == new for t in trials.values() if t.state.name == "COMPLETE"), "the new worker ran none"
+    assert f"failed trial {held.number}: worker process {pid} was killed by SIGKILL" in out
+
+
+# ------------------------------------------------------------------ another writer on the journal
+@pytest.mark.parametrize("bad, why", [
+    (b'{"op_code":2,"worker_id":"another-writer","study_id":0,"user_attr":{"no', "not JSON"),  # half a line
+    (b'{"op_code":99,"worker_id":"another-writer"}\n', "op_code 99"),
+    (b'{"experiment": "other", "value": 1}\n', "op_code None"),
+])
+def test_a_record_another_writer_appends_during_tune_stops_it_in_one_line_with_no_trial_left_running(tmp_path, bad,
+                                                                                                   why):
+    f = _study(tmp_path, "other", 100000)
+    journal = tmp_path / "other" / "journal.log"
+    proc = _tune(f, tmp_path)
+    _wait_for_complete(journal, "other", 3, proc)
+    size = journal.stat().st_size
+    with open(journal, "ab") as fh:
+        fh.write(bad)
+    line = journal.read_bytes()[:size].count(b"\n") + 1
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, (out, err)
+    assert "Traceback" not in err and "JSONDecodeError" not in err and "AssertionError" not in err, err
+    errors = [e for e in err.splitlines() if e.startswith("Error:")]
+    assert len(errors) == 1, err
+    assert f"{journal} line {line}: {why}" in errors[0] and "expected an Optuna journal record" in errors[0], errors[0]
+    # the file without the foreign bytes, read by Optuna's own reader: no trial left RUNNING
+    clean = tmp_path / "clean.log"
+    clean.write_bytes(journal.read_bytes().replace(bad, b"", 1))
+    from optuna.storages.journal import JournalFileBackend, JournalStorage
+
+    st = optuna.load_study(study_name="other", storage=JournalStorage(JournalFileBackend(str(clean))))
+    assert st.trials and not [t.number for t in st.trials if t.state.name == "RUNNING"]
+    failed = [t for t in st.trials if t.state.name == "FAIL"]
+    assert all(f"{journal} line {line} is not a journal record" in t.user_attrs["error"] for t in failed)
+    # the way out the message names: repair, then the same command resumes
+    complete = {t.number for t in st.trials if t.state.name == "COMPLETE"}
+    r = CliRunner().invoke(cli, ["repair-journal", str(journal)])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(cli, ["-q", "tune", str(f), "--results", str(tmp_path), "--n-trials", str(len(st.trials) + 1)])
+    assert r.exit_code == 0, r.output
+    assert complete <= {t.number for t in _trials(journal, "other") if t.state.name == "COMPLETE"}
