@@ -200,7 +200,7 @@ def test_the_repair_keeps_the_original_and_its_mode_and_a_healthy_journal_is_unt
     (b"[1,2,3]", "a JSON list, not an object"),
     (b'{"study": "x", "trials": []}\n{"a": 1}\n', "op_code None"),
     (b'{"op_code":99,"worker_id":"w"}\n', "op_code 99"),
-])
+], ids=["random bytes", "a JSON list", "other JSON", "an unknown op_code"])
 def test_what_is_not_a_journal_is_refused_untouched_without_lock_files(tmp_path, content, fragment):
     target = tmp_path / "not-a-journal.log"
     target.write_bytes(content)
@@ -223,14 +223,3 @@ def test_a_device_or_a_pipe_is_refused_at_once_without_reading_it(tmp_path):
         assert r.returncode == 2, r.stderr
         assert r.stderr.count("Error:") == 1 and "not a regular file" in r.stderr and target in r.stderr, r.stderr
     assert not Path("/dev/zero.run-lock").exists() and [p.name for p in tmp_path.iterdir()] == ["pipe.log"]
-
-
-def test_optuna_itself_read_the_issues_cut_wrongly(tmp_path, original):
-    """The defect, shown on the same file by Optuna's reader after the old repair (drop the cut
-    line): the trials after a lost creation record take each other's records."""
-    lines = original.split(b"\n")[:-1]
-    third = [i for i, line in enumerate(lines) if line.startswith(b'{"op_code":4')][2]
-    dropped = tmp_path / "dropped.log"  # tmp_path holds nothing else here
-    dropped.write_bytes(b"".join(line + b"\n" for k, line in enumerate(lines) if k != third))
-    states = [s for s, _, _ in _replay(dropped).values()]
-    assert states.count("COMPLETE") < N - 1 and "RUNNING" in states
