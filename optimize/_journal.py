@@ -141,8 +141,8 @@ def _pieces(line: bytes, number: int, tail: bool) -> tuple[list, str | None]:
         piece = line[a:b]
         if not piece and a == 0 and b == end and not tail:
             slots.append(_Slot(number, False))  # an empty line
-        elif piece:  # a piece that is JSON on its own is foreign (another program's line), not cut
-            cut = (tail or fmt.looks_cut(piece)) and not _json(piece)
+        elif piece:  # mid-file, a piece that is JSON on its own is another program's line, not a cut
+            cut = fmt.looks_cut(piece) and (tail or not _json(piece))
             slots.append(_Slot(number, cut, *fmt.prefix_fields(piece)) if cut else _Slot(number, False))
     return slots + kept, why
 

@@ -20,9 +20,10 @@ propose alike, and a resumed run never repeats the proposals of the first.
 
 Faults: a stop signal stops every worker and fails the trials in flight with the reason
 (:mod:`seattune.optimize._signals`, :mod:`seattune.optimize._workers`); a full disk or a lost
-worker stops the run with :class:`~seattune.errors.Fault` (never a silent exit 0); a journal
-record cut off by a failed write is dropped before the next run appends
-(:mod:`seattune.optimize._journal`). The study keeps its definition in its storage
+worker stops the run with :class:`~seattune.errors.Fault` (never a silent exit 0), and a worker
+killed by a signal is replaced (:mod:`seattune.optimize._workers`); a damaged journal is
+repaired before the next run appends (:mod:`seattune.optimize._journal`), and a line another
+program writes during a run stops it (:mod:`seattune.optimize._journal_backend`). The study keeps its definition in its storage
 (:mod:`seattune.optimize._definition`).
 """
 
@@ -386,14 +387,13 @@ def _label(ostudy: optuna.Study, study: StudyDefinition) -> None:
 
 
 def repair_journal(storage_url: str) -> None:
-    """Drop the records a full disk or a crash cut off in a journal file (we hold it alone)."""
+    """Repair a journal file before a run (we hold it alone): :func:`_journal.repair`."""
     if "://" in storage_url:
         return
     damage, saved = _journal.repair(storage_url)
     if damage:
-        log.warning("%s: dropped %d cut-off record(s) from line %d on (a full disk or a crash while writing; "
-                    "%d record(s) appended after them kept); the file as it was is saved as %s",
-                    storage_url, damage.cut, damage.line, damage.recovered, saved)
+        log.warning("%s: repaired (a full disk, a crash or another program while writing): %s; the file as it was "
+                    "is saved as %s", storage_url, damage.describe(), saved)
 
 
 def _in_threads(study, storage_url, total, timeout, heartbeat, n_jobs, progress, client) -> None:

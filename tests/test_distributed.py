@@ -137,6 +137,11 @@ def test_a_sigkilled_worker_leaves_no_trial_running_after_the_grace_period(tmp_p
     from seattune.optimize._budget import budget_used
 
     assert budget_used(trials) == total
+    # the summary names why the stale trial failed (Optuna records no reason: it printed "?")
+    r = CliRunner().invoke(cli, ["status", str(f), "--storage", postgres_url])
+    assert r.exit_code == 0, r.output
+    assert (f"failed trial {stale.number}: no heartbeat within the grace period: its worker was lost (failed by "
+            f"the heartbeat check; retried as trial {retries[0].number})") in r.output, r.output
 
 
 def test_worker_processes_on_a_journal_file_run_the_exact_budget(tmp_path):

@@ -272,7 +272,7 @@ def test_a_sigkilled_worker_is_noticed_its_trial_failed_and_a_worker_started_in_
     (b'{"op_code":2,"worker_id":"another-writer","study_id":0,"user_attr":{"no', "not JSON"),  # half a line
     (b'{"op_code":99,"worker_id":"another-writer"}\n', "op_code 99"),
     (b'{"experiment": "other", "value": 1}\n', "op_code None"),
-])
+], ids=["half a line", "an unknown op_code", "other JSON"])
 def test_a_record_another_writer_appends_during_tune_stops_it_in_one_line_with_no_trial_left_running(tmp_path, bad,
                                                                                                    why):
     f = _study(tmp_path, "other", 100000)
@@ -305,3 +305,18 @@ def test_a_record_another_writer_appends_during_tune_stops_it_in_one_line_with_n
     r = CliRunner().invoke(cli, ["-q", "tune", str(f), "--results", str(tmp_path), "--n-trials", str(len(st.trials) + 1)])
     assert r.exit_code == 0, r.output
     assert complete <= {t.number for t in _trials(journal, "other") if t.state.name == "COMPLETE"}
+
+
+def test_a_trial_failed_by_the_heartbeat_check_is_summarised_with_its_reason_not_a_question_mark():
+    """What Optuna's heartbeat check does to a stale trial (FAIL, no reason) and its retry
+    callback (a WAITING copy naming it in retry_history), on a real study."""
+    from seattune.cli.tune import _summary
+
+    study = optuna.create_study()
+    stale = study.ask()
+    stale.suggest_float("x", 0, 1)
+    study._storage.set_trial_state_values(stale._trial_id, optuna.trial.TrialState.FAIL)
+    optuna.storages.RetryFailedTrialCallback(max_retry=1)(study, study.trials[0])
+    lines = _summary(study, None).splitlines()
+    assert ("failed trial 0: no heartbeat within the grace period: its worker was lost (failed by the heartbeat "
+            "check; retried as trial 1)") in lines, lines

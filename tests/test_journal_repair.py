@@ -216,10 +216,13 @@ def test_what_is_not_a_journal_is_refused_untouched_without_lock_files(tmp_path,
 def test_a_device_or_a_pipe_is_refused_at_once_without_reading_it(tmp_path):
     fifo = tmp_path / "pipe.log"
     os.mkfifo(fifo)
+    beside_zero = [Path("/dev/zero.run-lock"), Path("/dev/zero.workers-lock")]  # what the defect left in /dev
+    before = [p.stat().st_mtime_ns if p.exists() else None for p in beside_zero]
     for target in ("/dev/zero", str(fifo)):
         # a subprocess with a deadline: the defect read /dev/zero without end (5 GB in 8 s)
         r = subprocess.run([sys.executable, "-m", "seattune.cli", "repair-journal", target],
                            capture_output=True, text=True, timeout=60)
         assert r.returncode == 2, r.stderr
         assert r.stderr.count("Error:") == 1 and "not a regular file" in r.stderr and target in r.stderr, r.stderr
-    assert not Path("/dev/zero.run-lock").exists() and [p.name for p in tmp_path.iterdir()] == ["pipe.log"]
+    assert [p.stat().st_mtime_ns if p.exists() else None for p in beside_zero] == before
+    assert [p.name for p in tmp_path.iterdir()] == ["pipe.log"]
