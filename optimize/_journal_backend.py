@@ -72,13 +72,13 @@ def fail_own_trials(storage, reason: str) -> list[int]:
     """Mark FAIL the trials that ``storage`` (this process's journal storage) created or took
     and that are still RUNNING in its file, read around the lines that are not records; the
     records are appended directly (the storage's reader refuses the file). Returns their numbers."""
-    from seattune.optimize._journal import _Rec, read_journal, scan
+    from seattune.optimize._journal import Rec, read_journal, scan
 
     path = Path(storage._backend._file_path)
     mine = storage._worker_id_prefix
     state, number, owned, per_study, n = {}, {}, set(), {}, 0
     for item in scan(path, read_journal(path))[0]:
-        if not isinstance(item, _Rec):
+        if not isinstance(item, Rec):
             continue
         obj = item.obj
         if obj["op_code"] == 4:
