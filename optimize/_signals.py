@@ -1,25 +1,28 @@
 """Stopping a run on SIGTERM or SIGINT: every worker stops, the trials it was evaluating are
 recorded as failed with the reason, and the command exits non-zero.
 
-Inside :func:`stop_on_signals` the two signals do not interrupt Optuna's storage calls (a
+Inside :func:`stop_on_signals` the two signals (and a worker's :data:`PARENT_DIED`) do not interrupt Optuna's storage calls (a
 record half-written, a trial told twice): they only note the request, and raise
 :class:`Interrupted` at once where that is safe -- while a trial's objective is being evaluated
 (:func:`evaluating`) -- or at the next check (:func:`check`). The trial loop then tells the
-trial FAIL with the reason. Worker processes also ask the kernel for SIGTERM when their parent
-dies (Linux ``PR_SET_PDEATHSIG``), so a SIGKILLed command leaves no orphans running; their trials
-then record that the command died, not a SIGTERM nobody sent.
+trial FAIL with the reason. Worker processes also ask the kernel for :data:`PARENT_DIED` when
+their parent dies (Linux ``PR_SET_PDEATHSIG``), so a SIGKILLed command leaves no orphans running;
+their trials then record that the command died, not a SIGTERM nobody sent.
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 from typing import Iterator
 
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
-_state = {"signum": None, "evaluating": False, "parent": None, "orphaned": False}
+# what the kernel sends a worker when its command dies: a signal of its own, so that the trial
+# records what happened (a SIGTERM could be anyone's; the parent's pid cannot tell, since the
+# kernel may send it while the dying command still has threads)
+PARENT_DIED = signal.SIGUSR2
+_state = {"signum": None, "evaluating": False, "parent": None}
 
 
 class Interrupted(BaseException):
@@ -29,17 +32,14 @@ class Interrupted(BaseException):
 
     def __init__(self, signum: int):
         self.signum = signum
-        parent = _state["parent"]
-        if _state["orphaned"]:
-            text = f"stopped: the seattune command (process {parent}) that started this worker died"
+        if signum == PARENT_DIED and _state["parent"] is not None:
+            text = f"stopped: the seattune command (process {_state['parent']}) that started this worker died"
         else:
             text = f"interrupted by {signal.Signals(signum).name}"
         super().__init__(text)
 
 
 def _handler(signum, frame) -> None:
-    if _state["signum"] is None and _state["parent"] is not None and signum == signal.SIGTERM:
-        _state["orphaned"] = os.getppid() != _state["parent"]  # the SIGTERM of PR_SET_PDEATHSIG
     _state["signum"] = _state["signum"] or signum
     if _state["evaluating"]:
         _state["evaluating"] = False
@@ -53,7 +53,8 @@ def stop_on_signals() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = {s: signal.signal(s, _handler) for s in STOP_SIGNALS}
+    watched = STOP_SIGNALS + ((PARENT_DIED,) if _state["parent"] is not None else ())
+    old = {s: signal.signal(s, _handler) for s in watched}
     try:
         yield
     finally:
@@ -83,14 +84,15 @@ def evaluating() -> Iterator[None]:
         _state["evaluating"] = False
 
 
-def die_with_parent(parent: int | None = None) -> None:
-    """Ask for SIGTERM when the parent process dies (Linux; elsewhere nothing happens). With
-    the ``parent``'s pid, a SIGTERM that comes when it is gone is told apart from a stop request."""
+def die_with_parent(parent: int) -> None:
+    """Ask for :data:`PARENT_DIED` when the parent process (pid ``parent``) dies (Linux; elsewhere
+    nothing happens); :func:`stop_on_signals` then stops on it like on SIGTERM, and the
+    interrupted trial records that the command died."""
     _state["parent"] = parent
     try:
         import ctypes
 
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        libc.prctl(1, int(PARENT_DIED), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
     except (OSError, AttributeError):
         pass

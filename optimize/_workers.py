@@ -2,7 +2,7 @@
 
 Each worker is a spawned process running the trial loop on the shared storage. It stops on
 SIGTERM or SIGINT after recording the trial it was evaluating as failed with the reason
-(:mod:`seattune.optimize._signals`), gets SIGTERM when the command dies (even by SIGKILL), and
+(:mod:`seattune.optimize._signals`), stops the same way when the command dies (even by SIGKILL), and
 holds the storage's workers lock (shared) while it lives, so that a later run on a journal file
 is refused while one is left. A worker that dies of an error (a full disk) reports the reason
 on a queue before it exits. The command stops every worker when it receives a stop signal and
