@@ -22,6 +22,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
 import optuna
 
@@ -160,6 +161,8 @@ def _fail_trials_of(proc, study, storage_url: str) -> list[int]:
 
     reason = f"worker process {proc.pid} was killed by {_signal_name(-proc.exitcode)} while running this trial"
     tag = f"{socket.gethostname()}:{proc.pid}/"
+    if "://" not in storage_url:
+        _release_dead_writers_lock(storage_url, time.time())
     try:
         ostudy = optuna.load_study(study_name=study.name, storage=open_storage(storage_url, heartbeat=False))
         held = [t for t in ostudy.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
@@ -171,6 +174,26 @@ def _fail_trials_of(proc, study, storage_url: str) -> list[int]:
         log.warning("could not record the trial of the dead worker %s: %s", proc.pid, exc)
         return []
     return [t.number for t in held]
+
+
+def _release_dead_writers_lock(journal: str, died_by: float, wait_s: float = 1.0) -> None:
+    """Remove the journal's append lock (Optuna's ``<journal>.lock``, held for one append) if a
+    worker killed while appending left it: made before the death and still there ``wait_s``
+    later (a live writer holds it for milliseconds). Optuna itself would wait 30 s for it."""
+    lock = Path(journal + ".lock")
+    try:
+        first = lock.stat()
+    except FileNotFoundError:
+        return
+    if first.st_mtime > died_by:
+        return
+    time.sleep(wait_s)
+    try:
+        if lock.stat().st_ino == first.st_ino:
+            lock.unlink()
+            log.info("removed %s, left by a worker killed while appending", lock)
+    except FileNotFoundError:
+        pass
 
 
 def _stop(procs) -> None:
