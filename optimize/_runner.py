@@ -20,9 +20,10 @@ propose alike, and a resumed run never repeats the proposals of the first.
 
 Faults: a stop signal stops every worker and fails the trials in flight with the reason
 (:mod:`seattune.optimize._signals`, :mod:`seattune.optimize._workers`); a full disk or a lost
-worker stops the run with :class:`~seattune.errors.Fault` (never a silent exit 0); a journal
-record cut off by a failed write is dropped before the next run appends
-(:mod:`seattune.optimize._journal`). The study keeps its definition in its storage
+worker stops the run with :class:`~seattune.errors.Fault` (never a silent exit 0), and a worker
+killed by a signal is replaced (:mod:`seattune.optimize._workers`); a damaged journal is
+repaired before the next run appends (:mod:`seattune.optimize._journal`), and a line another
+program writes during a run stops it (:mod:`seattune.optimize._journal_backend`). The study keeps its definition in its storage
 (:mod:`seattune.optimize._definition`).
 """
 
@@ -97,10 +98,12 @@ def open_storage(url: str, *, heartbeat: bool = True, heartbeat_interval_s: int 
         raise InputError("--storage", f"{redact(url)}: the password holds an '@': percent-encode it as %40 "
                                       "(and ':' as %3A, '/' as %2F), as in any URL")
     if "://" not in url:
-        from optuna.storages.journal import JournalFileBackend, JournalFileOpenLock, JournalStorage
+        from optuna.storages.journal import JournalFileOpenLock, JournalStorage
+
+        from seattune.optimize._journal_backend import CheckedJournalBackend
 
         Path(url).parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(url, lock_obj=JournalFileOpenLock(url)))
+        return JournalStorage(CheckedJournalBackend(url, lock_obj=JournalFileOpenLock(url)))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
@@ -148,14 +151,17 @@ def _schema_lock(url: str):
 
 
 @contextlib.contextmanager
-def sole_run(storage_url: str):
+def sole_run(storage_url: str, *, keep_lock_files: bool = True):
     """Hold a journal or SQLite file for this run alone: failing the trials left RUNNING there is
-    safe only while no other command works on it. RDB servers need no such hold (heartbeat)."""
+    safe only while no other command works on it. RDB servers need no such hold (heartbeat).
+    ``keep_lock_files=False`` (a one-off command on a file): the lock files it had to create are
+    removed after."""
     if "://" in storage_url and not storage_url.startswith("sqlite:///"):
         yield
         return
     path = Path(storage_url if "://" not in storage_url else storage_url[len("sqlite:///"):])
     lock = path.with_name(path.name + ".run-lock")
+    made = [] if keep_lock_files else [p for p in (lock, workers_lock(path)) if not p.exists()]
     lock.parent.mkdir(parents=True, exist_ok=True)
     with open(lock, "a+b") as fh:
         try:
@@ -170,6 +176,9 @@ def sole_run(storage_url: str):
                                               "still running on this file; wait for them or stop them (kill PID)")
             yield
         finally:
+            for p in made:  # while still held: a command that opened it meanwhile was refused
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
@@ -295,7 +304,18 @@ def make_objective(study: StudyDefinition, problem: TuningProblem):
 def _work(study: StudyDefinition, storage_url: str, total: int | None, timeout_s: float | None,
           heartbeat: tuple, progress: bool, client=None) -> int:
     """One worker: join the study, seed the sampler from the worker's ordinal, run trials."""
+    from seattune.optimize._journal_backend import JournalCorrupt, fail_own_trials
+
     storage = open_storage(storage_url, heartbeat_interval_s=heartbeat[0], grace_period_s=heartbeat[1])
+    try:
+        return _work_on(study, storage_url, storage, total, timeout_s, progress, client)
+    except JournalCorrupt as exc:  # another program wrote to the journal: fail this process's trials, stop
+        failed = fail_own_trials(storage, f"the run stopped: {exc.where} is not a journal record")
+        note = f" (this run's trial(s) {', '.join(map(str, failed))} recorded as failed)" if failed else ""
+        raise JournalCorrupt(exc.path, exc.line, exc.why, note) from None
+
+
+def _work_on(study, storage_url, storage, total, timeout_s, progress, client) -> int:
     ostudy = create_or_load(study, storage)
     lock = BudgetLock(storage_url, storage, study.name)
     k = join(ostudy, lock)
@@ -385,14 +405,13 @@ def _label(ostudy: optuna.Study, study: StudyDefinition) -> None:
 
 
 def repair_journal(storage_url: str) -> None:
-    """Drop the records a full disk or a crash cut off in a journal file (we hold it alone)."""
+    """Repair a journal file before a run (we hold it alone): :func:`_journal.repair`."""
     if "://" in storage_url:
         return
     damage, saved = _journal.repair(storage_url)
     if damage:
-        log.warning("%s: dropped %d cut-off record(s) from line %d on (a full disk or a crash while writing; "
-                    "%d record(s) appended after them kept); the file as it was is saved as %s",
-                    storage_url, damage.cut, damage.line, damage.recovered, saved)
+        log.warning("%s: repaired (a full disk, a crash or another program while writing): %s; the file as it was "
+                    "is saved as %s", storage_url, damage.describe(), saved)
 
 
 def _in_threads(study, storage_url, total, timeout, heartbeat, n_jobs, progress, client) -> None:

@@ -228,7 +228,7 @@ def _summary(ostudy, definition) -> str:
     lines += _warning_lines(trials, definition)
     failed = [t for t in trials if t.state.name == "FAIL"][:5]
     for t in failed:
-        lines.append(f"failed trial {t.number}: {t.user_attrs.get('error') or t.system_attrs.get('fail_reason', '?')}")
+        lines.append(f"failed trial {t.number}: {_fail_reason(t, trials)}")
     return "\n".join(lines)
 
 
@@ -249,19 +249,42 @@ def _warning_lines(trials, definition) -> list[str]:
     return lines
 
 
+def _fail_reason(trial, trials) -> str:
+    """Why ``trial`` failed: its ``error`` attribute (seattune records one for every failure it
+    makes), else it was failed by another process's heartbeat check (PostgreSQL, MySQL: Optuna
+    records no reason), which names its retry where there is one."""
+    reason = trial.user_attrs.get("error") or trial.system_attrs.get("fail_reason")
+    if reason:
+        return reason
+    retry = next((t.number for t in trials if (t.system_attrs.get("retry_history") or [None])[-1] == trial.number),
+                 None)
+    return ("no heartbeat within the grace period: its worker was lost (failed by the heartbeat check"
+            + (f"; retried as trial {retry})" if retry is not None else ")"))
+
+
 @click.command("repair-journal")
 @click.argument("journal", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 def repair_journal(journal):
-    """Drop the records a full disk or a crash cut off in a study's journal file (the file as it
-    was is kept beside it); complete trials are kept. Run it while no `seattune tune` runs on it."""
-    from seattune.optimize._journal import repair
-    from seattune.optimize._runner import sole_run
+    """Repair a study's journal file: drop cut-off records, foreign lines and copied blocks,
+    rebuild lost creation records, fail the trials left RUNNING (docs/faults.md). Every complete
+    trial whose records survive is kept; the file as it was is kept beside it. A file that is not
+    an Optuna journal is refused and left as it is. Run it while no `seattune tune` runs on it."""
+    from seattune.optimize._journal import read_journal, repair
+    from seattune.optimize._runner import fail_stale_trials, open_storage, sole_run
 
-    with sole_run(str(journal.resolve())):
-        damage, saved = repair(journal)
-    if not damage:
-        click.echo(f"{journal}: no cut-off record; nothing to repair")
+    path = journal.resolve()
+    read_journal(path)  # refuses a device, a pipe or an oversized file before any lock file is made beside it
+    with sole_run(str(path), keep_lock_files=False):
+        damage, saved = repair(path)
+        left = 0
+        if not damage:  # a healthy journal: only the trials a killed run left RUNNING
+            import optuna
+
+            storage = open_storage(str(path), heartbeat=False)
+            for s in storage.get_all_studies():
+                left += fail_stale_trials(optuna.load_study(study_name=s.study_name, storage=storage))
+    if damage:
+        click.echo(f"{journal}: {damage.describe()}; the file as it was: {saved}")
     else:
-        click.echo(f"{journal}: dropped {damage.cut} cut-off record(s) from line {damage.line} on, kept "
-                   f"{damage.recovered} record(s) appended after them; the file as it was: {saved}")
-
+        click.echo(f"{journal}: no cut-off, foreign or copied record; nothing to repair"
+                   + (f"; marked {left} trial(s) left RUNNING by an interrupted run FAIL" if left else ""))
