@@ -199,8 +199,10 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
 def _jit_with_reverse(step: ca.Function) -> ca.Function:
     from seattune.simulation import _cache
 
-    jo = {"flags": ["-O1"], "verbose": False, "directory": _cache.jit_directory()}
-    opts = {"jit": True, "compiler": "shell", "jit_options": jo, "cse": True}
+    # the folder is removed at exit (``jit_directory``): CasADi is told not to remove its files
+    # itself, which it would try after that and warn about each one
+    jo = {"flags": ["-O1"], "verbose": False, "directory": _cache.jit_directory(), "cleanup": False}
+    opts = {"jit": True, "compiler": "shell", "jit_options": jo, "jit_cleanup": False, "cse": True}
     sx_in = [ca.SX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
     return ca.Function(step.name(), sx_in, step.call(sx_in), step.name_in(), step.name_out(),
                        {**opts, "reverse_options": dict(opts)})

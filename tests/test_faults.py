@@ -246,25 +246,33 @@ def test_a_sigkilled_worker_is_noticed_its_trial_failed_and_a_worker_started_in_
     pid = _worker_pid(held)
     os.kill(pid, signal.SIGKILL)
     killed = time.time()
+    # the worker may have finished ``held`` and taken its next trial before the signal landed:
+    # the trial it dies with is the one running with its pid after the kill
+    lost = None
     while time.time() - killed < 10:
-        now = {t.number: t for t in _trials(journal, "lost")}
-        if now[held.number].state.name == "FAIL":
+        mine = [t for t in _trials(journal, "lost") if "worker" in t.user_attrs and _worker_pid(t) == pid]
+        failed = [t for t in mine if t.state.name == "FAIL"]
+        if failed:
+            lost = failed[0]
             break
         time.sleep(0.1)
     noticed_s = time.time() - killed
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, (out, err)
+    assert lost is not None, f"no trial of the killed worker {pid} was failed within 10 s: {err}"
+    assert noticed_s < 5, f"the trial of the dead worker was failed {noticed_s:.1f} s after the kill"
     warnings = [line for line in err.splitlines() if f"worker process {pid} died" in line]
     assert len(warnings) == 1, err
-    assert f"killed by SIGKILL) while running trial {held.number}: marked FAIL; started worker" in warnings[0]
-    assert noticed_s < 5, f"the trial of the dead worker was failed {noticed_s:.1f} s after the kill"
+    assert f"killed by SIGKILL) while running trial {lost.number}: marked FAIL; started worker" in warnings[0]
+    assert lost.number >= held.number
     trials = {t.number: t for t in _trials(journal, "lost")}
-    assert trials[held.number].state.name == "FAIL"
-    assert trials[held.number].user_attrs["error"] == f"worker process {pid} was killed by SIGKILL while running this trial"
+    assert trials[lost.number].state.name == "FAIL"
+    assert trials[lost.number].user_attrs["error"] == f"worker process {pid} was killed by SIGKILL while running this trial"
+    assert [t.number for t in trials.values() if t.state.name == "FAIL"] == [lost.number]
     assert len(trials) == 14 and not [t for t in trials.values() if t.state.name == "RUNNING"]
     new = int(warnings[0].split("started worker ")[1].split()[0])
     assert any(_worker_pid(t) == new for t in trials.values() if t.state.name == "COMPLETE"), "the new worker ran none"
-    assert f"failed trial {held.number}: worker process {pid} was killed by SIGKILL" in out
+    assert f"failed trial {lost.number}: worker process {pid} was killed by SIGKILL" in out
 
 
 # ------------------------------------------------------------------ another writer on the journal
