@@ -233,40 +233,44 @@ def _worker_pid(trial) -> int:
 
 def test_a_sigkilled_worker_is_noticed_its_trial_failed_and_a_worker_started_in_its_place(tmp_path):
     f = _study(tmp_path, "lost", 14, pulses="SN9,TR16,SN13")
+    f.write_text(f.read_text().replace("[study]\n", "[study]\nduration_s = 1.5\n", 1))  # trials long against a journal read
     journal = tmp_path / "lost" / "journal.log"
     proc = _tune(f, tmp_path, "--n-jobs", "2")
     _wait_for_complete(journal, "lost", 3, proc)
-    deadline = time.time() + 60
-    held = None
-    while held is None and time.time() < deadline:
-        running = [t for t in _trials(journal, "lost") if t.state.name == "RUNNING" and "worker" in t.user_attrs]
-        held = running[0] if running else None
-        time.sleep(0.02)
-    assert held is not None, "no trial running with its worker recorded"
-    pid = _worker_pid(held)
-    os.kill(pid, signal.SIGKILL)
-    killed = time.time()
-    # the worker may have finished ``held`` and taken its next trial before the signal landed:
-    # the trial it dies with is the one running with its pid after the kill
     lost = None
-    while time.time() - killed < 10:
-        mine = [t for t in _trials(journal, "lost") if "worker" in t.user_attrs and _worker_pid(t) == pid]
-        failed = [t for t in mine if t.state.name == "FAIL"]
-        if failed:
-            lost = failed[0]
+    killed_pids = []
+    for _attempt in range(2):  # a worker killed just after its trial ended dies between trials: kill the other
+        # (the run replaces at most n_jobs = 2 workers)
+        deadline = time.time() + 60
+        held = None
+        while held is None and time.time() < deadline:
+            running = [t for t in _trials(journal, "lost") if t.state.name == "RUNNING" and "worker" in t.user_attrs
+                       and _worker_pid(t) not in killed_pids]
+            held = running[0] if running else None
+            time.sleep(0.02)
+        assert held is not None, "no trial running with its worker recorded"
+        pid = _worker_pid(held)
+        os.kill(pid, signal.SIGKILL)
+        killed, killed_pids = time.time(), killed_pids + [pid]
+        while time.time() - killed < 10:
+            failed = [t for t in _trials(journal, "lost") if t.state.name == "FAIL" and _worker_pid(t) == pid]
+            if failed:
+                lost = failed[0]
+                break
+            time.sleep(0.1)
+        if lost is not None:
             break
-        time.sleep(0.1)
     noticed_s = time.time() - killed
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, (out, err)
-    assert lost is not None, f"no trial of the killed worker {pid} was failed within 10 s: {err}"
+    assert lost is not None, f"no trial of the killed workers {killed_pids} was failed: {err}"
     assert noticed_s < 5, f"the trial of the dead worker was failed {noticed_s:.1f} s after the kill"
+    for other in killed_pids[:-1]:  # killed between trials: said so, no trial failed
+        assert f"worker process {other} died (killed by SIGKILL) between trials; started worker" in err, err
     warnings = [line for line in err.splitlines() if f"worker process {pid} died" in line]
     assert len(warnings) == 1, err
     assert f"killed by SIGKILL) while running trial {lost.number}: marked FAIL; started worker" in warnings[0]
-    assert lost.number >= held.number
     trials = {t.number: t for t in _trials(journal, "lost")}
-    assert trials[lost.number].state.name == "FAIL"
     assert trials[lost.number].user_attrs["error"] == f"worker process {pid} was killed by SIGKILL while running this trial"
     assert [t.number for t in trials.values() if t.state.name == "FAIL"] == [lost.number]
     assert len(trials) == 14 and not [t for t in trials.values() if t.state.name == "RUNNING"]
