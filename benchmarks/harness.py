@@ -5,14 +5,28 @@ start-up ones and the worker comparison are whole processes). Keys:
 
 one_pulse_s            one pulse (SN16, 0-300 ms), exact semiactive model, one process
 pulse_set_s            one parameter set over all 23 pulses (criteria and scores included)
-gradient_over_objective  smooth objective plus its full gradient (17 design variables of the
-                       shipped semiactive study, 23 pulses, reverse mode) over the objective alone
+objective_s            the smooth objective alone (studies/semiactive_controller.toml: 17 design
+                       variables, 23 pulses, eps 0.01, the reverse step jitted)
+objective_gradient_s   the smooth objective with its full gradient (reverse mode), same case
+gradient_over_objective  objective_gradient_s / objective_s
+gradient_build_s       building that objective and its gradient (the AD graph over the pulses, the
+                       jitted step and its reverse compiled with gcc); gradient_first_call_s: the
+                       first gradient evaluation after it (CasADi's lazy set-up)
 solve_ivp_over_ours    scipy solve_ivp (LSODA) on the same right-hand side at the tolerance that
                        reproduces our criteria within 1 %, over our time
 cvodes_over_ours       the same through CasADi's cvodes
 two_workers_speedup    trials per minute of the quickstart study, 2 workers over 1
 cold_start_s / warm_start_s  process start to the first finished simulation, without / with the
                        compiled-artefact cache
+
+``quick=True`` (``seattune bench --quick``, the form the tests run, about 30 s): every path above
+but the references and the cold start, on a small case, so that nothing in it can break
+silently: one_pulse_s and warm_start_s as above (warm: the user's cache); pulse_set_s over
+QUICK_PULSES; the smooth objective and gradient of the quickstart study (4 design variables) on
+one pulse over a QUICK_RECORD_S record, not jitted (the jitted build takes 70-200 s);
+the worker comparison on the quickstart study over QUICK_PULSES for QUICK_TRIALS trials. Its
+timings are not comparable with the targets (the table says so). The cvodes and solve_ivp
+references and the cold start (a gcc compile) are left out.
 """
 
 from __future__ import annotations
@@ -29,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-TARGETS = {"one_pulse_s": ("<=", 0.020), "pulse_set_s": ("<=", 0.40), "gradient_over_objective": ("<=", 5.0),
+TARGETS = {"one_pulse_s": ("<=", 0.020), "pulse_set_s": ("<=", 0.40), "gradient_over_objective": ("<=", 3.0),
            "solve_ivp_over_ours": (">=", 20.0), "cvodes_over_ours": (">=", 2.0),
            "two_workers_speedup": (">=", 1.7), "warm_start_s": ("<=", 2.0), "cold_start_s": ("", None)}
 
@@ -107,8 +121,15 @@ def _first_simulation_seconds(cache_dir: str) -> float:
     return time.perf_counter() - t  # includes the interpreter start
 
 
-def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> tuple[float, float]:
-    """(steady, wall) trials per minute of the quickstart study with ``n_jobs`` workers.
+QUICK_PULSES = "SN16,TR24"
+QUICK_RECORD_S = 0.1
+QUICK_TRIALS = 6
+STUDIES = Path(__file__).resolve().parents[1] / "studies"
+
+
+def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path, pulses: str | None = None) -> tuple[float, float]:
+    """(steady, wall) trials per minute of the quickstart study with ``n_jobs`` workers
+    (``pulses``: another pulse set for it, as its ``[pulses] set``).
 
     steady: finished trials over the span from the first trial's start to the last one's end,
     from the study's own records (sampling, evaluation and storage included; the workers'
@@ -118,7 +139,12 @@ def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> tuple[float
     from seattune.optimize._runner import run_study
     from seattune.optimize.study import load_study
 
-    study_file = Path(__file__).resolve().parents[1] / "studies" / "quickstart.toml"
+    study_file = STUDIES / "quickstart.toml"
+    if pulses is not None:  # a copy of the file: the worker processes load the study from its text
+        text = study_file.read_text(encoding="utf-8")
+        assert 'set = "all"' in text, study_file
+        study_file = workdir / f"quickstart-{n_jobs}.toml"
+        study_file.write_text(text.replace('set = "all"', f'set = "{pulses}"'), encoding="utf-8")
     study = load_study(study_file)
     storage = str(workdir / f"bench-{n_jobs}.log")
     t = time.perf_counter()
@@ -129,45 +155,72 @@ def _trials_per_minute(n_jobs: int, n_trials: int, workdir: Path) -> tuple[float
     return len(done) / (span / 60.0), wall
 
 
-def gradient_ratio(repeat: int = 2, log=print) -> float:
+def gradient_timing(quick: bool = False, repeat: int = 2, log=print) -> dict:
+    """The smooth objective's build, value and gradient timings (module docstring): the shipped
+    semiactive controller study (17 variables, 23 pulses, jitted), or with ``quick`` the
+    quickstart study's 4 variables on one pulse over a short record, not jitted."""
+    import dataclasses
+    import warnings
+
+    from seattune.optimize._runner import paper_design
     from seattune.optimize.problem import TuningProblem
     from seattune.optimize.smooth_objective import build_smooth_objective
     from seattune.optimize.study import load_study
+    from seattune.simulation.simulator import SimulationOptions
 
-    study = load_study(Path(__file__).resolve().parents[1] / "studies" / "semiactive_controller.toml")
+    study = load_study(STUDIES / ("quickstart.toml" if quick else "semiactive_controller.toml"))
+    options = None
+    if quick:
+        study = dataclasses.replace(study, pulse_set=QUICK_PULSES.split(",")[0])
+        options = SimulationOptions(duration_s=QUICK_RECORD_S)
     problem = TuningProblem(study)
-    from seattune.optimize._runner import paper_design
-
     design = paper_design(study)
     x0 = np.array([v.to_internal(design[v.name]) for v in study.variables])
-    t = time.perf_counter()
-    obj = build_smooth_objective(problem, x0, 1.0, jit=True)
-    obj.gradient_fn(x0)
-    log(f"gradient build and first evaluation (compiles the reverse step) {time.perf_counter() - t:.1f} s")
-    value = _median_time(lambda: obj.value_fn(x0), repeat)
-    both = _median_time(lambda: obj.gradient_fn(x0), repeat)
-    log(f"smooth objective {value:.2f} s, with gradient {both:.2f} s")
-    return both / value
+    with warnings.catch_warnings():
+        if quick:  # the short record ends before the head's rebound peak; the timing does not care
+            warnings.filterwarnings("ignore", message=".*no rebound peak.*")
+        t = time.perf_counter()
+        obj = build_smooth_objective(problem, x0, 0.01, options=options, jit=not quick)
+        out = {"gradient_build_s": time.perf_counter() - t}
+        t = time.perf_counter()
+        obj.gradient(x0)
+        out["gradient_first_call_s"] = time.perf_counter() - t
+        out["objective_s"] = _median_time(lambda: obj.value(x0), repeat)
+        out["objective_gradient_s"] = _median_time(lambda: obj.gradient(x0), repeat)
+    out["gradient_over_objective"] = out["objective_gradient_s"] / out["objective_s"]
+    out["gradient_case"] = (f"{study.path.name}: {len(study.variables)} variables, {len(problem.pulses)} pulse(s), "
+                            f"{(options or SimulationOptions()).duration_s:g} s record, "
+                            f"{'not jitted' if quick else 'jitted'}")
+    log(f"gradient ({out['gradient_case']}): build {out['gradient_build_s']:.1f} s, first call "
+        f"{out['gradient_first_call_s']:.2f} s; objective {out['objective_s']:.3f} s, with gradient "
+        f"{out['objective_gradient_s']:.3f} s")
+    return out
 
 
-def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 40) -> dict:
+def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 40, quick: bool = False) -> dict:
+    """Every measurement of the module docstring (``quick``: its short form)."""
     from seattune.criteria.whiplash import compute_criteria
+    from seattune.pulses.io import resolve_pulses
     from seattune.pulses.library import get_pulse, library_pulses
     from seattune.simulation.batch import evaluate_pulses, simulator
     from seattune.simulation.reference import reference_timeseries
 
-    out: dict = {"machine": machine(), "repeat": repeat}
+    if quick:
+        repeat, workers_trials = min(repeat, 2), min(workers_trials, QUICK_TRIALS)
+    out: dict = {"machine": machine(), "repeat": repeat, "quick": quick}
     pulse = get_pulse("SN16")
     sim = simulator("semiactive")
     out["one_pulse_s"] = _median_time(lambda: sim.run(pulse), repeat)
     log(f"one_pulse_s {out['one_pulse_s']:.4f}")
-    pulses = library_pulses()
+    pulses = resolve_pulses(QUICK_PULSES) if quick else library_pulses()
+    out["pulse_set_n_pulses"] = len(pulses)
     out["pulse_set_s"] = _median_time(lambda: evaluate_pulses("semiactive", {}, pulses), repeat)
-    log(f"pulse_set_s {out['pulse_set_s']:.3f}")
-    out["gradient_over_objective"] = gradient_ratio(repeat=max(1, repeat // 2), log=log)
+    log(f"pulse_set_s {out['pulse_set_s']:.3f} ({len(pulses)} pulses)")
+    out.update(gradient_timing(quick=quick, repeat=max(1, repeat // 2), log=log))
     ours = compute_criteria(sim.run(pulse).timeseries).as_dict()
-    for key, runner, tols in (("cvodes_over_ours", lambda r: reference_timeseries(sim, pulse, rtol=r, atol=r * 1e-2), (1e-3, 1e-4, 1e-5, 1e-6)),
-                              ("solve_ivp_over_ours", lambda r: solve_ivp_timeseries(sim, pulse, r), (1e-3, 1e-4, 1e-5))):
+    for key, runner, tols in (() if quick else (
+            ("cvodes_over_ours", lambda r: reference_timeseries(sim, pulse, rtol=r, atol=r * 1e-2), (1e-3, 1e-4, 1e-5, 1e-6)),
+            ("solve_ivp_over_ours", lambda r: solve_ivp_timeseries(sim, pulse, r), (1e-3, 1e-4, 1e-5)))):
         for rtol in tols:
             t = time.perf_counter()
             ts = runner(rtol)
@@ -180,30 +233,40 @@ def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 40) -> dict
             out[key] = None
         log(f"{key} {out[key]}")
     with tempfile.TemporaryDirectory() as tmp:
-        tpm1, wall1 = _trials_per_minute(1, workers_trials, Path(tmp))
-        tpm2, wall2 = _trials_per_minute(2, workers_trials, Path(tmp))
+        sub = QUICK_PULSES if quick else None
+        tpm1, wall1 = _trials_per_minute(1, workers_trials, Path(tmp), sub)
+        tpm2, wall2 = _trials_per_minute(2, workers_trials, Path(tmp), sub)
     out["trials_per_minute_1_worker"] = tpm1
     out["trials_per_minute_2_workers"] = tpm2
     out["two_workers_speedup"] = tpm2 / tpm1
     out["two_workers_speedup_wall"] = wall2 / wall1
     log(f"trials/min 1 worker {tpm1:.2f}, 2 workers {tpm2:.2f} (wall, start-up included: {wall1:.2f}, {wall2:.2f})")
-    cold = []
-    for _ in range(max(1, repeat // 2)):
+    if not quick:
+        cold = []
+        for _ in range(max(1, repeat // 2)):
+            with tempfile.TemporaryDirectory() as tmp:
+                cold.append(_first_simulation_seconds(tmp))
+        out["cold_start_s"] = statistics.median(cold)
         with tempfile.TemporaryDirectory() as tmp:
-            cold.append(_first_simulation_seconds(tmp))
-    out["cold_start_s"] = statistics.median(cold)
-    with tempfile.TemporaryDirectory() as tmp:
-        _first_simulation_seconds(tmp)  # fills this cache
-        out["warm_start_s"] = statistics.median(_first_simulation_seconds(tmp) for _ in range(repeat))
-    log(f"cold_start_s {out['cold_start_s']:.2f} warm_start_s {out['warm_start_s']:.2f}")
+            _first_simulation_seconds(tmp)  # fills this cache
+            out["warm_start_s"] = statistics.median(_first_simulation_seconds(tmp) for _ in range(repeat))
+    else:  # the cache this process's simulations have just filled (no compile)
+        from seattune.simulation._cache import cache_dir
+
+        out["warm_start_s"] = statistics.median(_first_simulation_seconds(str(cache_dir())) for _ in range(repeat))
+    log(f"cold_start_s {out.get('cold_start_s', float('nan')):.2f} warm_start_s {out['warm_start_s']:.2f}")
     return out
 
 
 def table(results: dict) -> str:
+    """The measurements against their targets (a quick run's are not comparable: "-")."""
     rows = ["| key | value | target | met |", "|---|---|---|---|"]
-    for key, (op, target) in TARGETS.items():
+    keys = list(TARGETS) + [k for k in ("objective_gradient_s", "gradient_build_s") if k in results]
+    for key in keys:
+        op, target = TARGETS.get(key, ("", None))
         v = results.get(key)
-        met = "-" if v is None or target is None else ("yes" if (v <= target if op == "<=" else v >= target) else "no")
+        met = ("-" if v is None or target is None or results.get("quick")
+               else ("yes" if (v <= target if op == "<=" else v >= target) else "no"))
         rows.append(f"| {key} | {'n/a' if v is None else f'{v:.4g}'} | {op} {target if target is not None else ''} | {met} |")
     return "\n".join(rows)
 

@@ -31,13 +31,16 @@ STOP_WAIT_S = 60.0  # how long stopping workers may take to record their trials 
 EXIT_ERROR = 3
 
 
-def _worker(study_file: str, study_text: str, storage_url: str, total, timeout_s, heartbeat: tuple,
+def _worker(study_file: str, study_text: str, seed: int, storage_url: str, total, timeout_s, heartbeat: tuple,
             verbosity: int | None, log_level: int, parent: int, errors) -> None:
-    """A spawned worker process (its definition is the parent's text, whatever the file holds now)."""
+    """A spawned worker process (its definition is the parent's text, whatever the file holds now,
+    and the parent's seed, which ``tune --seed`` may have set instead of the file's)."""
     _signals.die_with_parent()
     if os.getppid() != parent:  # the command died before the request took effect
         sys.exit(_exit_code(signal.SIGTERM))
     from seattune import _secrets
+    import dataclasses
+
     from seattune.optimize._runner import _work, workers_lock
     from seattune.optimize.study import load_study
 
@@ -52,7 +55,8 @@ def _worker(study_file: str, study_text: str, storage_url: str, total, timeout_s
             if "://" not in storage_url or storage_url.startswith("sqlite:///"):
                 lock = open(workers_lock(storage_url.removeprefix("sqlite:///")), "a+b")
                 fcntl.flock(lock, fcntl.LOCK_SH)
-            _work(load_study(study_file, text=study_text), storage_url, total, timeout_s, heartbeat, progress=False)
+            study = dataclasses.replace(load_study(study_file, text=study_text), seed=seed)
+            _work(study, storage_url, total, timeout_s, heartbeat, progress=False)
     except _signals.Interrupted as exc:
         sys.exit(_exit_code(exc.signum))
     except Exception as exc:  # reported by the command as one line; the worker's trial stays for the next run
@@ -72,7 +76,7 @@ def run_processes(study, storage_url: str, total, timeout_s, heartbeat: tuple, n
     """Run ``n_jobs`` worker processes to the end of the budget (or a stop signal, or a failure)."""
     ctx = mp.get_context("spawn")
     errors = ctx.SimpleQueue()
-    args = (str(study.path), study.stored, storage_url, total, timeout_s, heartbeat, optuna.logging.get_verbosity(),
+    args = (str(study.path), study.stored, study.seed, storage_url, total, timeout_s, heartbeat, optuna.logging.get_verbosity(),
             logging.getLogger().getEffectiveLevel(), os.getpid(), errors)
     procs = [ctx.Process(target=_worker, args=args) for _ in range(n_jobs)]
     for p in procs:

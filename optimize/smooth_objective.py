@@ -68,6 +68,13 @@ class SmoothStudyObjective:
     def value(self, theta, eps: float | None = None) -> float:
         return float(self.value_fn(np.asarray(theta, dtype=float), self.eps if eps is None else float(eps)))
 
+    def gradient(self, theta, eps: float | None = None) -> tuple[float, np.ndarray]:
+        """(objective, its gradient in theta), without the constraints: what a caller of the
+        objective alone needs (``gradient_fn`` takes ``eps`` as its second input, like every
+        function here; this supplies the default level)."""
+        J, dJ = self.gradient_fn(np.asarray(theta, dtype=float), self.eps if eps is None else float(eps))
+        return float(J), np.asarray(dJ).ravel()
+
 
 @functools.lru_cache(maxsize=4)
 def _smooth_model(seat, controller):

@@ -14,11 +14,16 @@ import click
               help="Timed runs per measurement after one warm-up (the median is reported).")
 @click.option("--worker-trials", type=click.IntRange(min=2), default=40, show_default=True,
               help="Quickstart trials per worker-count for the speed-up measurement.")
-def bench(json_file, repeat, worker_trials):
-    """Measure simulation, pulse-set, reference-integrator, worker and start-up timings."""
+@click.option("--quick", is_flag=True,
+              help="The short form (about 30 s): every measurement on a small case (2 pulses, the smooth "
+                   "gradient on 1 pulse, not jitted), without the cvodes/solve_ivp references and the cold "
+                   "start; its timings are not comparable with the targets.")
+def bench(json_file, repeat, worker_trials, quick):
+    """Measure simulation, pulse-set, smooth-gradient, reference-integrator, worker and start-up timings."""
     from seattune.benchmarks.harness import run_benchmarks, save, table
 
-    results = run_benchmarks(repeat=repeat, log=lambda m: click.echo(m, err=True), workers_trials=worker_trials)
+    results = run_benchmarks(repeat=repeat, log=lambda m: click.echo(m, err=True), workers_trials=worker_trials,
+                             quick=quick)
     click.echo(table(results))
     if json_file:
         save(results, json_file)

@@ -23,6 +23,9 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
 @STORAGE
 @click.option("--n-trials", type=click.IntRange(min=1), default=None,
               help="Total number of trials the study should have (overrides the study file).")
+@click.option("--seed", type=click.IntRange(min=0, max=2**31 - 1), default=None,
+              help="Sampler seed instead of the study file's [study] seed (worker k seeds with seed + 104729 k); "
+                   "a changed seed is not a changed problem, so a study resumes under another seed.")
 @click.option("--timeout", "timeout_s", type=FiniteFloat(min=1.0), default=None,
               help="Stop starting trials after this many seconds.")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True,
@@ -58,7 +61,7 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
                    "objectives, constraints, fixed values, design variables) than the study was created with.")
 @RESULTS
 @click.pass_context
-def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, scheduler, heartbeat_s, grace_s, gradient,
+def tune(ctx, study_file, storage, n_trials, seed, timeout_s, n_jobs, backend, scheduler, heartbeat_s, grace_s, gradient,
          hybrid, gradient_from, smoothing, iterations, jit, allow_changed_problem, results_dir):
     """Run or resume a tuning study (running it again continues where it stopped).
 
@@ -69,6 +72,10 @@ def tune(ctx, study_file, storage, n_trials, timeout_s, n_jobs, backend, schedul
     from seattune.optimize.study import load_study
 
     study = load_study(study_file)
+    if seed is not None:
+        import dataclasses
+
+        study = dataclasses.replace(study, seed=seed)
     url = storage_url_of(study, storage, results_dir)
     progress = not ctx.find_root().params.get("quiet")
     _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient or hybrid)
