@@ -21,6 +21,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -34,7 +35,7 @@ COLUMNS = ("seed", "n_jobs", "best_objective", "best_weighted_score", "paper_obj
            "load_avg_before", "load_avg_after")
 
 
-def run_one(study_file: Path, seed: int, n_jobs: int, extra: list[str]) -> dict:
+def run_one(study_file: Path, seed: int, n_jobs: int, extra: list[str], keep: Path | None = None) -> dict:
     """One ``seattune tune`` on a fresh results folder; the row of :data:`COLUMNS`."""
     import optuna
 
@@ -53,7 +54,11 @@ def run_one(study_file: Path, seed: int, n_jobs: int, extra: list[str]) -> dict:
             raise RuntimeError(f"{' '.join(cmd)}: exit status {done.returncode}: {done.stderr.strip()[-2000:]}")
         duration = time.perf_counter() - t
         load_after = os.getloadavg()[0]
-        storage = open_storage(str(Path(tmp) / study.name / "journal.log"), heartbeat=False)
+        journal = Path(tmp) / study.name / "journal.log"
+        if keep is not None:  # each run's trials, for a look at what the study spent them on
+            keep.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(journal, keep / f"seed{seed}-jobs{n_jobs}.log")
+        storage = open_storage(str(journal), heartbeat=False)
         trials = optuna.load_study(study_name=study.name, storage=storage).get_trials(deepcopy=False)
     done = [tr for tr in trials if tr.values is not None]
     feasible = [tr for tr in done if tr.user_attrs.get("feasible")]
@@ -140,16 +145,22 @@ def main(argv=None) -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--summary-only", action="store_true")
     ap.add_argument("--tune-args", default="", help="further `seattune tune` options, space-separated")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the runs already in --out/seeds.csv and run only the missing ones")
+    ap.add_argument("--keep-journals", type=Path, default=None, help="copy each run's journal file here")
     args = ap.parse_args(argv)
     if args.summary_only:
         rows = read_rows(args.out / "seeds.csv")
     else:
         lo, _, hi = args.seeds.partition("-")
         seeds = list(range(int(lo), int(hi) + 1)) if hi else [int(s) for s in args.seeds.split(",")]
-        rows = []
+        rows = read_rows(args.out / "seeds.csv") if args.resume and (args.out / "seeds.csv").exists() else []
+        done = {(int(r["seed"]), int(r["n_jobs"])) for r in rows}
         for seed in seeds:  # one after another: the machine is shared
             for n_jobs in (int(j) for j in args.n_jobs.split(",")):
-                row = run_one(args.study, seed, n_jobs, args.tune_args.split())
+                if (seed, n_jobs) in done:
+                    continue
+                row = run_one(args.study, seed, n_jobs, args.tune_args.split(), args.keep_journals)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
                 write(rows, args.out)
