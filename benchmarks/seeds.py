@@ -118,7 +118,7 @@ def figure(rows: list[dict], path: Path) -> None:
     ax.set_ylabel("best feasible objective")
     ax.set_xticks(sorted({int(r["seed"]) for r in rows}))
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, fontsize=8, frameon=False)
-    trials = sorted({r["n_trials"] for r in rows})
+    trials = sorted({int(r["n_trials"]) for r in rows})
     ax.set_title(f"seattune tune studies/quickstart.toml ({'/'.join(map(str, trials))} trials), per seed", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
