@@ -4,8 +4,8 @@ evaluated nominal and under every scenario of the shipped fault set, on the stud
 
     seattune tune studies/robust_faults.toml --n-jobs 2
     seattune export studies/robust_faults.toml --trial best --out results/robust/best.toml
-    seattune tune studies/quickstart.toml --n-jobs 2
-    seattune export studies/quickstart.toml --trial best --out results/robust/quickstart_best.toml
+    seattune tune results/robust/quickstart_study_40_trials.toml --n-jobs 2 --results /tmp/quickstart40
+    seattune export results/robust/quickstart_study_40_trials.toml --results /tmp/quickstart40 --trial best --out results/robust/quickstart_best.toml
     python results/robust/make_table.py
 
 Writes results/robust/table.csv (one row per design and scenario), per_pulse.csv and
@@ -91,7 +91,7 @@ fig = Figure(figsize=(14, 5.2), layout="constrained")
 ax = fig.add_subplot()
 x = np.arange(len(names))
 ax.bar(x - 0.27, [paper[n] for n in names], 0.27, label="paper's controller (Tables 2-4)", color="#888888")
-ax.bar(x, [nominal_s[n] for n in names], 0.27, label="tuned nominal (studies/quickstart.toml)", color="#ff7f0e")
+ax.bar(x, [nominal_s[n] for n in names], 0.27, label="tuned nominal (quickstart, 40 trials)", color="#ff7f0e")
 ax.bar(x + 0.27, [tuned_s[n] for n in names], 0.27, label="tuned with faults, worst case (studies/robust_faults.toml)",
        color="#1f77b4")
 ax.axhline(passive_total, color="k", ls="--", lw=1, label=f"passive seat ({passive_total:.2f})")
