@@ -64,3 +64,12 @@ def postgres():
         yield server
     finally:
         server.stop()
+
+
+def error_line(result) -> str:
+    """The one 'Error:' line of a failed command (exit status 2, no traceback)."""
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    lines = [ln for ln in result.output.splitlines() if ln.startswith("Error:")]
+    assert len(lines) == 1, result.output
+    return lines[0]

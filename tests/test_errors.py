@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from conftest import small_study_text
+from conftest import error_line as _error_line, small_study_text
 from seattune.cli import cli
 from seattune.errors import InputError
 from seattune.model.parameters import read_parameter_values
@@ -25,13 +25,6 @@ from seattune.optimize.study import load_study
 SEATTUNE = str(Path(sys.executable).with_name("seattune"))
 
 
-def _error_line(result) -> str:
-    """The one 'Error:' line of a failed command (and no traceback)."""
-    assert result.exit_code == 2, result.output
-    assert "Traceback" not in result.output
-    lines = [ln for ln in result.output.splitlines() if ln.startswith("Error:")]
-    assert len(lines) == 1, result.output
-    return lines[0]
 
 
 # ------------------------------------------------------------------ blown-up simulations

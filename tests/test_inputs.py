@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import small_study_text
+from conftest import error_line as _error_line, small_study_text
 from seattune import _io
 from seattune.cli import cli
 from seattune.criteria import REQUIRED_CHANNELS, TimeSeries, write_timeseries_csv
@@ -30,13 +30,6 @@ STUDIES = ROOT / "studies"
 FAULTS = STUDIES / "faults" / "prototype.toml"
 
 
-def _error_line(result) -> str:
-    """The one 'Error:' line of a failed command (exit status 2, no traceback)."""
-    assert result.exit_code == 2, result.output
-    assert "Traceback" not in result.output
-    lines = [ln for ln in result.output.splitlines() if ln.startswith("Error:")]
-    assert len(lines) == 1, result.output
-    return lines[0]
 
 
 T = np.round(np.arange(-100, 2001) * 1e-4, 12)  # -10 ms .. 200 ms at 10 kHz
