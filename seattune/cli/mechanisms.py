@@ -8,12 +8,6 @@ import click
 
 from seattune.cli._common import OCCUPANT
 
-_COLUMNS = ("pulse", "seat", "contact_start_ms", "contact_end_ms", "shear_recliner_r", "shear_peak_n",
-            "shear_peak_ms", "recliner_peak_deg", "recliner_peak_ms", "shear_at_recliner_peak",
-            "shear_fall_after_recliner_peak_ms", "theta_crossings", "slide_start_ms", "slide_end_ms",
-            "held_fraction", "tracking_error_mean_m_s", "tracking_error_peak_m_s", "m_te_min_kg",
-            "m_te_median_kg", "m_te_max_kg", "seatback_force_median_n", "m_te_load_r")
-
 
 def _fmt(v, spec=".3g"):
     return "-" if v is None else (v if isinstance(v, str) else format(v, spec))
@@ -42,7 +36,8 @@ def mechanisms(pulse_spec, occupant, out_dir):
     results = [measure(p, occupant=occupant) for p in resolve_pulses(pulse_spec)]
     rows = [r for m in results for r in m.rows()]
     out_dir.mkdir(parents=True, exist_ok=True)
-    _io.write_csv(out_dir / "mechanisms.csv", list(_COLUMNS), [[row[c] for c in _COLUMNS] for row in rows])
+    columns = list(rows[0])  # PulseMechanisms.rows(): the same keys, in the same order, for every row
+    _io.write_csv(out_dir / "mechanisms.csv", columns, [[row[c] for c in columns] for row in rows])
     _io.write_json(out_dir / "mechanisms.json",
                    {"occupant": occupant, "pulses": [{"pulse": m.pulse, "passive": m.passive.as_dict(),
                                                       "semiactive": m.semiactive.as_dict(),
