@@ -1,6 +1,8 @@
 """The components refactor (issue #10) keeps every criterion of every pulse: both seats, the
 default components, against tests/data/reference_criteria.json (written by
-tests/data/make_reference_criteria.py from the model before the refactor)."""
+tests/data/make_reference_criteria.py). Exact since the architecture refactor (issue #21), which
+must change no number: the file was rewritten from main before it (57 of 736 values had moved by
+less than 1e-9 relative since issue #10), and a criterion now passes only if it is bit-identical."""
 
 from __future__ import annotations
 
@@ -14,7 +16,6 @@ from seattune.pulses.io import resolve_pulses
 from seattune.simulation.batch import evaluate_pulses
 
 REFERENCE = json.loads((Path(__file__).parent / "data" / "reference_criteria.json").read_text())["criteria"]
-REL = 1e-9
 
 
 @pytest.mark.parametrize("seat", sorted(REFERENCE))
@@ -31,7 +32,7 @@ def test_every_criterion_of_every_pulse_unchanged(seat):
             if expected is None or (isinstance(expected, float) and math.isnan(expected)):
                 ok = got is None or (isinstance(got, float) and math.isnan(got))
             else:
-                ok = math.isclose(got, expected, rel_tol=REL, abs_tol=1e-12)
+                ok = got == expected
             if not ok:
                 mismatches.append(f"{ev.pulse}.{key}: {got!r} != {expected!r}")
     assert not mismatches, f"{seat}: {len(mismatches)} criteria changed, e.g. {mismatches[:5]}"

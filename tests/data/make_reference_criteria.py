@@ -2,8 +2,8 @@
 with the model defaults, as the model computed them before the components refactor (issue #10).
 
 Run from the repository root: ``.venv/bin/python tests/data/make_reference_criteria.py``.
-``tests/test_reference_criteria.py`` compares the current model to the file within 1e-9
-relative; regenerate it only when the physics is meant to change, and say so in the commit.
+``tests/test_reference_criteria.py`` compares the current model to the file exactly
+(bit for bit); regenerate it only when the physics is meant to change, and say so in the commit.
 """
 
 from __future__ import annotations
