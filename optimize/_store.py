@@ -6,7 +6,7 @@ from pathlib import Path
 
 import optuna
 
-from seattune.errors import InputError
+from seattune.errors import InputError, SeattuneError
 from seattune.optimize import _definition, _journal
 from seattune.optimize._runner import open_storage, redact, storage_url_of
 from seattune.optimize.study import StudyDefinition, check_study_name, load_study
@@ -33,7 +33,7 @@ def open_study(spec: str, *, storage: str | None, results_dir: Path | None) -> t
         study = optuna.load_study(study_name=name, storage=open_storage(url, heartbeat=False))
     except KeyError:
         raise InputError(spec, f"no study named {name!r} in {redact(url)}") from None
-    except InputError:  # a journal line that is not a record (_journal_backend.JournalCorrupt)
+    except SeattuneError:  # a journal line that is not a record (_journal_backend.JournalCorrupt)
         raise
     except ValueError:  # a journal with a cut-off record
         damage = _journal.check(url) if "://" not in url else None

@@ -18,7 +18,7 @@ import click
 
 from seattune import __version__
 from seattune._secrets import install_log_filter, scrub
-from seattune.errors import InputError, SimulationError
+from seattune.errors import SeattuneError
 
 # (module, attribute) of each command; a module that is not there yet is skipped.
 _COMMANDS = [
@@ -52,7 +52,7 @@ class _Group(click.Group):
         except BrokenPipeError:
             _quiet_stdout()
             ctx.exit(0)  # the reader (``| head -1``) has what it wanted: not an error
-        except (InputError, SimulationError) as exc:
+        except SeattuneError as exc:
             raise click.UsageError(scrub(str(exc)), ctx=None) from None
         except OSError as exc:
             if exc.filename is None:
