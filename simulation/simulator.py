@@ -43,7 +43,11 @@ class SimulationOptions:
 
     duration_s: float = 0.400
     step_s: float = 1.0e-4
-    control_period_s: float = 1.0e-3
+    control_period_s: float = 1.0e-4
+    """10 kHz (was 1 kHz): at 1 ms the paper's controller chatters sample by sample and its
+    results are not converged in the period (SN16 NIC -20 %), and the objective jumps in whole
+    samples along any gain; at 0.1 ms they are within 0.5 % of 0.025 ms (docs/model.md, "Where
+    the exact objective's roughness comes from"). The paper gives no rate."""
     jit: bool = True
 
     def __post_init__(self):
