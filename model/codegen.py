@@ -45,7 +45,7 @@ import casadi as ca
 from seattune import _io
 from seattune.errors import InputError
 from seattune.model._smooth import Switches
-from seattune.model.controllers import get_controller
+from seattune.model.controllers import DEFAULT_CONTROL_PERIOD_S, get_controller
 from seattune.model.system import model_parameters
 from seattune.model.parameters import ParameterSet
 
@@ -122,7 +122,7 @@ def check_control_period(period_s: float, where: str = "--control-period") -> fl
 
 
 def control_step_function(values: Mapping[str, float] | None = None, controller: str = "paper",
-                          control_period_s: float = 1e-3) -> tuple[ca.Function, object, ParameterSet]:
+                          control_period_s: float = DEFAULT_CONTROL_PERIOD_S) -> tuple[ca.Function, object, ParameterSet]:
     """(state, sensed) -> state_next of ``controller`` with ``values`` compiled in."""
     ctrl = get_controller(controller)
     pset = ParameterSet(model_parameters("semiactive", controller=controller), dict(values or {}),
@@ -355,7 +355,7 @@ def _c_list(values) -> str:
 
 
 def export_controller(out_dir: str | Path, values: Mapping[str, float] | None = None, controller: str = "paper",
-                      control_period_s: float = 1e-3, source: str = "", *, force: bool = False) -> dict:
+                      control_period_s: float = DEFAULT_CONTROL_PERIOD_S, source: str = "", *, force: bool = False) -> dict:
     """Write the C files of one control period (:data:`FILES`) to ``out_dir``; returns the
     description (also written as ``controller.json``).
 

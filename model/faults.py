@@ -61,7 +61,7 @@ import numpy as np
 
 from seattune import _input
 from seattune.errors import InputError
-from seattune.model.controllers import SENSED
+from seattune.model.controllers import DEFAULT_CONTROL_PERIOD_S, SENSED
 
 MAX_DELAY_PERIODS = 10
 """Longest sensor delay in control periods (the delay line is this long: 10 ms at 1 kHz)."""
@@ -265,7 +265,7 @@ def load_fault_set(path: str | Path, text: str | None = None) -> FaultSet:
             raise InputError(f"{where}.seed", f"{sseed!r}: expected an integer >= 0")
         parsed = tuple(_effect(f"{where}.effects[{j}]", e) for j, e in enumerate(effects))
         s = Scenario(name, parsed, sseed, str(sc.get("description", "")), f"{path}: scenario {name}")
-        s.fault_vector(s.control_period_s or 1e-3)  # delays check against the scenario's rate
+        s.fault_vector(s.control_period_s or DEFAULT_CONTROL_PERIOD_S)  # delays check against the scenario's rate
         out.append(s)
     return FaultSet(str(path), seed, tuple(out))
 

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from seattune.criteria.schema import TimeSeries
+from seattune.model.controllers import DEFAULT_CONTROL_PERIOD_S
 from seattune.errors import SimulationError  # noqa: F401  (raised here; importable from here)
 from seattune.model.parameters import ParameterSet
 from seattune.model.system import ModelOptions, SeatModel, build_model
@@ -43,11 +44,8 @@ class SimulationOptions:
 
     duration_s: float = 0.400
     step_s: float = 1.0e-4
-    control_period_s: float = 1.0e-4
-    """10 kHz (was 1 kHz): at 1 ms the paper's controller chatters sample by sample and its
-    results are not converged in the period (SN16 NIC -20 %), and the objective jumps in whole
-    samples along any gain; at 0.1 ms they are within 0.5 % of 0.025 ms (docs/model.md, "Where
-    the exact objective's roughness comes from"). The paper gives no rate."""
+    control_period_s: float = DEFAULT_CONTROL_PERIOD_S
+    """10 kHz (1 kHz before issue #19): why, in ``seattune.model.controllers``."""
     jit: bool = True
 
     def __post_init__(self):

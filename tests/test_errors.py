@@ -51,7 +51,7 @@ def test_a_step_that_blows_up_is_named_as_the_likely_cause(tr24):
     res = CliRunner().invoke(cli, ["simulate", "--pulse", "TR24", "--step", "1e-3", "--out", "unused"])
     assert "--step" in _error_line(res) and "1e-06<=x<=0.0001" in _error_line(res)
     with pytest.raises(SimulationError) as err:
-        Simulator.for_seat("passive", options=SimulationOptions(step_s=1e-3)).run(tr24)
+        Simulator.for_seat("passive", options=SimulationOptions(step_s=1e-3, control_period_s=1e-3)).run(tr24)
     assert str(err.value).startswith("pulse TR24: the simulation blew up")
     assert "likely cause: the step 0.001 s (default 0.0001 s; try a smaller --step)" in str(err.value)
 
@@ -68,15 +68,15 @@ def test_likely_causes_rank_by_distance_from_default_relative_to_the_range():
     text = likely_causes(pset, SimulationOptions(), n=3)
     assert text.index("occupant.C1.inertia") < text.index("occupant.head.mass") < text.index("control.Kv")
     assert likely_causes(pset, SimulationOptions(), n=1).count(" = ") == 1
-    stepped = likely_causes(ParameterSet(decl), SimulationOptions(step_s=5e-4))
+    stepped = likely_causes(ParameterSet(decl), SimulationOptions(step_s=5e-4, control_period_s=1e-3))
     assert stepped.startswith("likely cause: the step 0.0005 s")
 
 
 def test_step_that_does_not_divide_the_control_period_is_refused(tmp_path):
     res = CliRunner().invoke(cli, ["simulate", "--pulse", "SN16", "--step", "3e-5", "--out", str(tmp_path / "o")])
     line = _error_line(res)
-    assert "--step" in line and "does not divide the control period 0.001 s" in line
-    assert "2.941e-05 or 3.03e-05" in line  # 1 ms / 34 and 1 ms / 33, the nearest divisors
+    assert "--step" in line and "does not divide the control period 0.0001 s" in line
+    assert "2.5e-05 or 3.333e-05" in line  # 0.1 ms / 4 and 0.1 ms / 3, the nearest divisors
     res = CliRunner().invoke(cli, ["simulate", "--pulse", "SN16", "--step", "2.5e-5", "--duration", "0.05",
                                    "--no-figures", "--out", str(tmp_path / "o")])
     assert res.exit_code == 0, res.output

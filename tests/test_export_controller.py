@@ -164,7 +164,7 @@ def test_non_finite_and_noisy_sensors_keep_the_c_finite_and_bounded(tmp_path):
     assert c.seattune_controller_faults().sensed_held == len(set(hits))
     np.testing.assert_array_equal(got, _drive(c, held))
     assert np.isfinite(got).all() and got[:, 4].max() > 1.0
-    # 100 s of noise at the 1 ms period, with spikes, NaN and inf: finite, within the stated bounds
+    # 10 s of noise at the 0.1 ms period, with spikes, NaN and inf: finite, within the stated bounds
     n = 100_000
     noise = rng.normal(0.0, 1.0, (n, S.shape[1])) * np.abs(S).max(axis=0) * 3
     spikes = rng.random(noise.shape) < 0.01

@@ -125,7 +125,7 @@ def test_control_period_composition_equals_the_per_step_sampled_step(sn16):
     from seattune.simulation.integrator import build_step
     from seattune.simulation.simulator import pulse_inputs
 
-    opts = SimulationOptions(duration_s=0.0735, jit=False)
+    opts = SimulationOptions(duration_s=0.0735, control_period_s=1e-3, jit=False)  # 10 steps a period
     sim = Simulator(simulator("semiactive").model, opts)
     p = np.asarray(sim.parameters(None).vector())
     X = sim.states(sn16)

@@ -42,7 +42,7 @@ def _check_step(step_s: float) -> float:
 @click.option("--step", "step_s", type=FiniteFloat(1e-6, 1e-4), default=1e-4, show_default=True,
               callback=lambda ctx, param, value: _check_step(value),
               help="Integration step (s): at most 1e-4 (longer steps blow up on the default model's stiff "
-                   "contacts) and a divisor of the 1 ms control period (5e-5, 2.5e-5, 2e-5, 1e-5, ...).")
+                   "contacts) and a divisor of the 0.1 ms control period (5e-5, 2.5e-5, 2e-5, 1e-5, ...).")
 @click.option("--duration", "duration_s", type=FiniteFloat(0.01, 2.0), default=0.4, show_default=True,
               help="Simulated time from T0 (s).")
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
