@@ -72,8 +72,9 @@ _SCORE = '[[objectives]]\nkind = "score_margin"\nmargin = "hpl"\nmargin_weight =
 _FRONT = ('[[objectives]]\nkind = "capping_percent"\ncriteria = { NIC = 1.0, Nkm = 1.0, Fsh_pos = 0.5, Fsh_neg = 0.5 }\n'
           '\n[[objectives]]\nkind = "packaging"\nquantity = "seatback_top"\n')
 
-#: user attributes that name a time, a host or a process: they differ from run to run
-_VOLATILE = ("time", "duration", "host", "pid", "worker", "started", "finished", "elapsed")
+#: user attributes that name a time, a host or a process, or (``bases``: the parameter bases'
+#: keys, optimize/_provenance.py) hash the git commit: they differ from run to run or commit to commit
+_VOLATILE = ("time", "duration", "host", "pid", "worker", "started", "finished", "elapsed", "bases")
 
 
 def _cli(*args: str) -> str:
