@@ -75,7 +75,7 @@ def test_staircase_is_what_the_trials_attain_linear_is_not():
 
 
 def test_fronts_that_do_not_overlap_say_so():
-    from seattune.cli.pareto import comparison_rows, coverage_text
+    from seattune.optimize.front_comparison import comparison_rows, coverage_text
 
     baseline = np.array([[0.0, 5.0], [1.0, 4.0]])
     candidate = np.array([[2.0, 3.0], [3.0, 2.0]])
@@ -135,7 +135,7 @@ def test_convergence_rule():
 
 
 def test_paper_design_infeasible_is_hollow_and_labelled():
-    from seattune.cli.pareto import plot_fronts
+    from seattune.optimize.front_plots import plot_fronts
     from seattune.optimize.report import infeasible_label
     from seattune.optimize.study import Constraints
 
@@ -215,7 +215,7 @@ def _committed_fronts_figure(folder):
     import json
     from pathlib import Path
 
-    from seattune.cli.pareto import plot_fronts
+    from seattune.optimize.front_plots import plot_fronts
 
     d = Path(__file__).resolve().parents[1] / "results" / "pareto" / folder
     summary = json.loads((d / "summary.json").read_text())

@@ -318,7 +318,7 @@ log = true
 def test_pareto_figure_names_objectives_with_units_and_direction():
     from types import SimpleNamespace
 
-    from seattune.cli.pareto import plot_fronts
+    from seattune.optimize.front_plots import plot_fronts
 
     fronts = {"pp": (SimpleNamespace(seat="passive"), [(None, (40.0, 9.0)), (None, (30.0, 12.0))]),
               "ps": (SimpleNamespace(seat="semiactive"), [(None, (35.0, 6.0))])}
