@@ -23,7 +23,14 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from seattune.errors import InputError
-from seattune.optimize.front_files import FrontTrial, RecordedSeat, is_front_file, read_front_file
+from seattune.optimize.front_files import (
+    FRONT_SUFFIX,
+    FrontTrial,
+    RecordedSeat,
+    is_front_file,
+    read_front_file,
+    write_front_file,
+)
 from seattune.optimize.pareto import INTERPOLATIONS
 
 OPTUNA_NSGA_POPULATION = 50  # Optuna's NSGAIISampler/NSGAIIISampler default population_size
@@ -167,8 +174,7 @@ class FrontComparison:
         out_dir = Path(out_dir)
         names, directions = list(self.objectives), list(self.directions)
         for name, s in self.studies.items():
-            _io.write_csv(out_dir / f"{name}_front.csv", ["trial", *names, *s.variables],
-                          [[t.number, *t.values, *[t.params[k] for k in s.variables]] for t in s.front])
+            write_front_file(out_dir / f"{name}{FRONT_SUFFIX}", names, s.front, s.variables)
         fronts = self.plot_fronts_input()
         if self.comparison is not None:
             _io.write_csv(out_dir / "front_comparison.csv", COMPARISON_HEADER, comparison_rows(self.comparison))
@@ -222,8 +228,9 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
     (100.0, 50.0)
     >>> {name: (len(s.front), s.trials, round(s.hypervolume, 1)) for name, s in fc.studies.items()}
     {'pareto-passive': (83, 2880, 2086.6), 'pareto-semiactive': (52, 2880, 1242.2)}
-    >>> fc.studies["pareto-passive"].convergence
-    Convergence(converged=True, change=0.0001241..., since_generation=54, complete_generations=120)
+    >>> c = fc.studies["pareto-passive"].convergence  # the hypervolume grew 0.006 % over the last 3 generations
+    >>> c.converged, round(100 * c.change, 4), c.since_generation, c.complete_generations
+    (True, 0.0062, 54, 120)
     >>> fc.comparison["baseline"], fc.comparison["candidate"]
     ('pareto-passive', 'pareto-semiactive')
     >>> round(fc.comparison["at_equal_first"]["median"]["improvement"], 2)  # cm, < 0: the semiactive is worse

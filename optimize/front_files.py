@@ -18,6 +18,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 from seattune.errors import InputError
 
@@ -60,6 +61,17 @@ class RecordedStudy:
     paper_designs: dict
     paper_feasibility: dict
     path: Path
+
+
+def write_front_file(path: str | Path, objectives: Sequence[str], front: Sequence[FrontTrial],
+                     variables: Sequence[str]) -> None:
+    """Write ``front`` to ``path`` (``<study>_front.csv``, atomically): ``trial``, the two
+    ``objectives``, then the design ``variables`` in that order; floats as ``repr``, so
+    :func:`read_front_file` reads them back exactly."""
+    from seattune import _io
+
+    _io.write_csv(path, ["trial", *objectives, *variables],
+                  [[t.number, *t.values, *[t.params[k] for k in variables]] for t in front])
 
 
 def is_front_file(spec: str) -> bool:
