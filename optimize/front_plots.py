@@ -11,7 +11,7 @@ matplotlib ``Figure`` (no pyplot state).
 
 from __future__ import annotations
 
-from seattune.optimize.front_comparison import coverage_text, short_name as _short
+from seattune.optimize.front_against_front import coverage_text, short_name as _short
 
 _OBJECTIVE_AXES = {
     "weighted_score_points": "weighted Euro NCAP score (points per test, 0-3)",

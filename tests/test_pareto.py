@@ -75,7 +75,7 @@ def test_staircase_is_what_the_trials_attain_linear_is_not():
 
 
 def test_fronts_that_do_not_overlap_say_so():
-    from seattune.optimize.front_comparison import comparison_rows, coverage_text
+    from seattune.optimize.front_against_front import comparison_rows, coverage_text
 
     baseline = np.array([[0.0, 5.0], [1.0, 4.0]])
     candidate = np.array([[2.0, 3.0], [3.0, 2.0]])
