@@ -3,7 +3,7 @@ re-analysed in seconds without the studies' journals (which are not committed: 2
 20 variables each).
 
 A front file is ``<study>_front.csv`` (``trial``, the two objectives, the design variables;
-floats written with ``repr``, so they read back exactly). The folder it lies in also holds
+floats written with ``repr``, so they read back exactly), written by :func:`write_front_file`. The folder it lies in also holds
 ``summary.json`` (each study's seat, trial count and generation size, the objectives'
 directions, the paper's designs as evaluated) and ``hypervolume_history.csv`` (the hypervolume
 per generation over every trial, which a front alone cannot give); both are used where they
