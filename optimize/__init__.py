@@ -4,6 +4,7 @@
     problem      TuningProblem: design in, Evaluation (objectives, constraints, per pulse) out
     _runner      run_study (Optuna, journal or PostgreSQL storage, workers, resume)
     calibration  the passive-seat calibration; export: tuned parameters with provenance
+    front_comparison  compare_fronts -> FrontComparison: studies' fronts, hypervolumes, front against front
 
 >>> from seattune.optimize import load_study, TuningProblem       # doctest: +SKIP
 >>> TuningProblem(load_study("studies/quickstart.toml")).evaluate({"control.Kv": 300.0}).values  # doctest: +SKIP
@@ -21,4 +22,6 @@ __all__, __getattr__ = lazy_exports(__name__, {
     "run_study": "_runner",
     "load_calibration_study": "calibration",
     "run_calibration": "calibration",
+    "compare_fronts": "front_comparison",
+    "FrontComparison": "front_comparison",
 })

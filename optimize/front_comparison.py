@@ -223,7 +223,7 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
 
     The committed fronts, re-analysed without the journals (run from the repository root):
 
-    >>> from seattune.optimize.front_comparison import compare_fronts
+    >>> from seattune.optimize import compare_fronts
     >>> fc = compare_fronts(["results/pareto/pareto-passive_front.csv",
     ...                      "results/pareto/pareto-semiactive_front.csv"], paper_designs=False)
     >>> fc.objectives, fc.directions
