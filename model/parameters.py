@@ -135,6 +135,29 @@ def read_parameter_values(path: str | Path) -> dict[str, float]:
     return out
 
 
+
+def read_seat_parameters(path: str | Path, seat: str, controller: str | None = None) -> dict[str, float]:
+    """The values of the parameter file ``path`` (:func:`read_parameter_values`), validated
+    against the declarations of the ``seat`` model (with ``controller`` for the semiactive seat;
+    None: ``paper``): a parameter of another seat or controller, an unknown name or a value out of
+    its range is an :class:`~seattune.errors.InputError` naming the file."""
+    from seattune.model.seats import seat_kind
+    from seattune.model.system import model_parameters, model_variants
+
+    values = read_parameter_values(path)
+    mine = model_parameters(seat, controller=controller)
+    declared = {p.name for p in mine}
+    here = "passive seat" if not seat_kind(seat).controlled else f"semiactive seat with the {controller or 'paper'} controller"
+    for other_seat, other_ctrl in model_variants():
+        other = {p.name for p in model_parameters(other_seat, controller=other_ctrl)} - declared
+        foreign = [k for k in values if k in other]
+        if foreign:
+            there = "semiactive seat" if seat == "passive" else \
+                "passive seat" if other_seat == "passive" else f"{other_ctrl} controller"
+            raise InputError(str(path), f"parameters {foreign[:5]} belong to the {there}, not the {here}")
+    ParameterSet(mine, values, origin=str(path))  # validates
+    return values
+
 _IGNORED_TABLES = {"provenance", "meta", "objectives", "criteria", "scores"}
 
 

@@ -3,6 +3,7 @@
     study        load_study -> StudyDefinition (the TOML format is documented there)
     problem      TuningProblem: design in, Evaluation (objectives, constraints, per pulse) out
     _runner      run_study (Optuna, journal or PostgreSQL storage, workers, resume)
+    api          tune -> TuningResult, export_trial: the run layer the command line calls
     calibration  the passive-seat calibration; export: tuned parameters with provenance
 
 >>> from seattune.optimize import load_study, TuningProblem       # doctest: +SKIP
@@ -19,6 +20,10 @@ __all__, __getattr__ = lazy_exports(__name__, {
     "TuningProblem": "problem",
     "Evaluation": "problem",
     "run_study": "_runner",
+    "tune": "api",
+    "TuningResult": "api",
+    "export_trial": "api",
+    "export_front": "api",
     "load_calibration_study": "calibration",
     "run_calibration": "calibration",
 })

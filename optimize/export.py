@@ -95,3 +95,70 @@ def write_parameter_file(path: Path, document: dict) -> None:
 
         _io.write_text(path, "# seattune parameter file (seattune simulate/evaluate --params FILE)\n"
                        + tomli_w.dumps(_plain(document, toml=True)))
+
+
+def write_trial(path: Path, ostudy, t, definition) -> None:
+    """Write trial ``t`` of ``ostudy`` (an ``optuna.Study``) to ``path`` from what it stored
+    (every parameter it simulated with, its per-pulse results); a trial from before trials stored
+    their parameters is simulated again instead. ``definition``: the study definition the trial
+    ran with (:func:`seattune.optimize._definition.definition_of`)."""
+    from seattune.optimize import _provenance
+    from seattune.optimize._records import pulse_records
+
+    stored = _provenance.resolved_values(ostudy, t)
+    if stored is None:
+        log.warning("trial %d of %s stores no parameter vector (recorded before seattune kept them): simulating "
+                    "it again, with today's defaults for every parameter the study did not set", t.number,
+                    ostudy.study_name)
+        _write_resimulated(path, ostudy, t, definition)
+        return
+    values, base = stored
+    now = _provenance.model_hash(base["seat"], base["controller"], base["occupant"])
+    if now != base["model_hash"]:
+        log.warning("trial %d of %s ran with model %s; the model is now %s (its equations or structure changed): the "
+                    "file holds the trial's parameters, but simulating them now may not give the trial's results",
+                    t.number, ostudy.study_name, base["model_hash"], now)
+    bases = t.user_attrs[_provenance.RESOLVED_ATTR]["bases"]
+    provenance = {"study": ostudy.study_name, "study_file": str(definition.path),
+                  "study_file_sha256": t.user_attrs.get("study_sha256") or definition.file_sha256,
+                  "trial": t.number, "seed": definition.seed, "feasible": bool(t.user_attrs.get("feasible")),
+                  "parameters_from": "stored with the trial (not simulated again)",
+                  "occupant": base["occupant"], **({"occupants": list(bases)} if len(bases) > 1 else {}),
+                  "protocol": base["protocol"], "model_hash": base["model_hash"], "model_hash_now": now,
+                  "model_changed": now != base["model_hash"],
+                  # the file holds the trial's parameters exactly: simulating them reproduces the
+                  # trial where the model is the one it ran with
+                  "reproduced": now == base["model_hash"], "trial_package_version": base["package_version"],
+                  "trial_git_commit": base["git_commit"]}
+    results = [{"name": r["name"], "limits": r.get("limits"), "score": r.get("score"),
+                **({"criteria": dict(r["criteria"])} if r.get("criteria") else {})}
+               for r in pulse_records(t.user_attrs.get("pulses"))]
+    write_parameter_file(path, parameter_document(seat=base["seat"], controller=base["controller"], values=values,
+                                                  provenance=provenance, objectives=_objectives(ostudy, t),
+                                                  results=results, occupant=base["occupant"]))
+
+
+def _objectives(ostudy, t) -> dict:
+    names = ostudy.user_attrs.get("objectives") or [f"objective_{i}" for i in range(len(ostudy.directions))]
+    return dict(zip(names, t.values))
+
+
+def _write_resimulated(path: Path, ostudy, t, definition) -> None:
+    from seattune.optimize.problem import TuningProblem
+
+    problem = TuningProblem(definition)
+    values = problem.parameters(dict(t.params))  # model parameters (step variables resolved)
+    ev = problem.evaluate(dict(t.params))  # the per-pulse criteria, recomputed
+    reproduced = list(ev.values) == list(t.values)
+    if not reproduced:
+        log.warning("trial %d: recomputed objectives %s differ from the recorded %s (the model changed since?)",
+                    t.number, list(ev.values), list(t.values))
+    provenance = {"study": ostudy.study_name, "study_file": str(definition.path),
+                  "study_file_sha256": definition.file_sha256, "trial": t.number,
+                  "seed": definition.seed, "feasible": bool(t.user_attrs.get("feasible")), "reproduced": reproduced,
+                  "parameters_from": "simulated again; parameters the study did not set: today's defaults"}
+    results = [{"pulse": ev_p.number if ev_p.number is not None else 0, "name": ev_p.pulse, "limits": ev_p.limits,
+                "score": ev_p.score.get("points"), "criteria": dict(ev_p.criteria)} for ev_p in ev.pulses]
+    write_parameter_file(path, parameter_document(seat=definition.seat, controller=definition.controller,
+                                                  values=values, provenance=provenance,
+                                                  objectives=_objectives(ostudy, t), results=results))

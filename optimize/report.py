@@ -1,6 +1,6 @@
 """What a study found, told against the paper's design: feasibility, objective, score, criteria.
 
-Used by ``seattune tune``, ``status`` and ``pareto``. The paper's design is the trial the study
+Used by ``seattune tune``, ``status`` and ``pareto`` and by :func:`seattune.optimize.api.tune`. The paper's design is the trial the study
 starts from (user attribute ``origin = "paper"``, the model defaults of the design variables:
 for the semiactive seat the paper's Tables 2-4). It is reported as it is: when it violates a
 constraint (for example its seat-pan stroke beyond 12 cm), the report says so and by how much.
@@ -210,11 +210,80 @@ def criterion_table(paper, best, protocol: str, pulses: Sequence[str] = TABLE_PU
 
 def summary_lines(ostudy, definition: StudyDefinition | None) -> list[str]:
     """The paper's design and, for a single objective, the best feasible trial against it."""
+    lines = paper_lines(ostudy, definition)
+    best = best_feasible(ostudy)
+    if best is not None:
+        lines += best_lines(ostudy, definition, best)
+    return lines
+
+
+def best_feasible(ostudy):
+    """The best feasible complete trial of a single-objective study (the lowest value where it
+    is minimised, the highest where maximised; of equal ones the first in trial order), or None
+    when no trial is feasible or the study has several objectives (it has a front instead:
+    :func:`seattune.optimize.pareto.feasible_front`). The one choice of ``tune``, ``status``,
+    ``export --trial best`` and :func:`seattune.optimize.api.tune`."""
     from seattune.optimize._store import feasible_complete
 
-    lines = paper_lines(ostudy, definition)
     feas = feasible_complete(ostudy)
-    if feas and len(ostudy.directions) == 1:
-        sign = 1 if ostudy.directions[0].name == "MINIMIZE" else -1
-        lines += best_lines(ostudy, definition, min(feas, key=lambda t: sign * t.value))
+    if not feas or len(ostudy.directions) != 1:
+        return None
+    sign = 1 if ostudy.directions[0].name == "MINIMIZE" else -1
+    return min(feas, key=lambda t: sign * t.value)
+
+
+def status_text(ostudy, definition: StudyDefinition | None) -> str:
+    """What ``seattune tune`` and ``status`` print about a study: its trials by state, the
+    feasible ones, the paper's design and the best against it (or the Pareto set), the criteria
+    warnings, and why trials failed (the first five)."""
+    import collections
+
+    from seattune.optimize._store import feasible_complete
+
+    trials = ostudy.get_trials(deepcopy=False)
+    states = collections.Counter(t.state.name for t in trials)
+    lines = [f"study {ostudy.study_name}: {len(trials)} trials ("
+             + ", ".join(f"{k.lower()} {v}" for k, v in sorted(states.items())) + ")"]
+    feas = feasible_complete(ostudy)
+    lines.append(f"feasible complete trials: {len(feas)}")
+    lines += summary_lines(ostudy, definition)
+    if feas and len(ostudy.directions) > 1:
+        from seattune.optimize.pareto import feasible_front
+
+        front = feasible_front(ostudy)
+        lines.append(f"Pareto set: {len(front)} trials: " + ", ".join(str(t.number) for t in front))
+    lines += warning_lines(trials, definition)
+    failed = [t for t in trials if t.state.name == "FAIL"][:5]
+    for t in failed:
+        lines.append(f"failed trial {t.number}: {fail_reason(t, trials)}")
+    return "\n".join(lines)
+
+
+def warning_lines(trials, definition: StudyDefinition | None) -> list[str]:
+    """The criteria warnings of the study's trials, told once (each trial keeps its own in the
+    user attribute ``criteria_warnings``); where the record was too short, how to lengthen it."""
+    warned = [t for t in trials if t.user_attrs.get("criteria_warnings")]
+    if not warned:
+        return []
+    first = warned[0]
+    lines = [f"criteria warnings in {len(warned)} of {len(trials)} trials (each trial's are its user attribute "
+             f"criteria_warnings); first, trial {first.number}: {first.user_attrs['criteria_warnings'][0]}"]
+    if any("no rebound peak" in w for t in warned for w in t.user_attrs["criteria_warnings"]):
+        now = f"{definition.duration_s:g} s" if definition is not None else "0.4 s"
+        where = f" in {definition.path}" if definition is not None else ""
+        lines.append(f"  to simulate longer, set [study] duration_s (now {now}){where}, e.g. duration_s = 0.6: a "
+                     "changed problem, so under a new study name (or resume with --allow-changed-problem)")
     return lines
+
+
+def fail_reason(trial, trials) -> str:
+    """Why ``trial`` failed: its ``error`` attribute (seattune records one for every failure it
+    makes), else it was failed by another process's heartbeat check (PostgreSQL, MySQL: Optuna
+    records no reason), which names its retry where there is one."""
+    reason = trial.user_attrs.get("error") or trial.system_attrs.get("fail_reason")
+    if reason:
+        return reason
+    retry = next((t.number for t in trials if (t.system_attrs.get("retry_history") or [None])[-1] == trial.number),
+                 None)
+    return ("no heartbeat within the grace period: its worker was lost (failed by the heartbeat check"
+            + (f"; retried as trial {retry})" if retry is not None else ")"))

@@ -322,7 +322,7 @@ def test_a_record_another_writer_appends_during_tune_stops_it_in_one_line_with_n
 def test_a_trial_failed_by_the_heartbeat_check_is_summarised_with_its_reason_not_a_question_mark():
     """What Optuna's heartbeat check does to a stale trial (FAIL, no reason) and its retry
     callback (a WAITING copy naming it in retry_history), on a real study."""
-    from seattune.cli.tune import _summary
+    from seattune.optimize.report import status_text as _summary
 
     study = optuna.create_study()
     stale = study.ask()

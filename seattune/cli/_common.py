@@ -109,19 +109,6 @@ def read_params(params_file: Path | None, seat: str, controller: str | None = No
     (with ``controller`` for the semiactive seat; None: ``paper``)."""
     if params_file is None:
         return {}
-    from seattune.model.parameters import ParameterSet, read_parameter_values
-    from seattune.model.system import model_parameters, model_variants
+    from seattune.model.parameters import read_seat_parameters
 
-    values = read_parameter_values(params_file)
-    mine = model_parameters(seat, controller=controller)
-    declared = {p.name for p in mine}
-    here = "passive seat" if not seat_kind(seat).controlled else f"semiactive seat with the {controller or 'paper'} controller"
-    for other_seat, other_ctrl in model_variants():
-        other = {p.name for p in model_parameters(other_seat, controller=other_ctrl)} - declared
-        foreign = [k for k in values if k in other]
-        if foreign:
-            there = "semiactive seat" if seat == "passive" else \
-                "passive seat" if other_seat == "passive" else f"{other_ctrl} controller"
-            raise InputError(str(params_file), f"parameters {foreign[:5]} belong to the {there}, not the {here}")
-    ParameterSet(mine, values, origin=str(params_file))  # validates
-    return values
+    return read_seat_parameters(params_file, seat, controller)

@@ -67,137 +67,35 @@ def tune(ctx, study_file, storage, n_trials, seed, timeout_s, n_jobs, backend, s
 
     Several commands, on one machine or several, may run on one PostgreSQL storage at once:
     together they run the study's trials exactly once each."""
-    from seattune.errors import Fault, InputError
-    from seattune.optimize._runner import redact, run_study, storage_url_of
-    from seattune.optimize.study import load_study
-
-    study = load_study(study_file)
-    if seed is not None:
-        import dataclasses
-
-        study = dataclasses.replace(study, seed=seed)
-    url = storage_url_of(study, storage, results_dir)
-    progress = not ctx.find_root().params.get("quiet")
-    _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient or hybrid)
-    if backend == "dask" and study.faults is not None:
-        raise click.BadParameter("a study with [faults] runs on this machine's processes (--n-jobs), not on Dask",
-                                 param_hint="--backend")
-    _check_gradient_options(ctx, gradient, hybrid)
-    if gradient or hybrid:
-        if gradient_from == "smooth" and study.occupants != ("m50",):
-            raise click.BadParameter("the smooth gradient runs the m50 occupant only; the study's [study] occupant "
-                                     "is another (use --gradient-from differences)", param_hint="--gradient-from")
-        if gradient_from == "smooth" and study.faults is not None:
-            raise click.BadParameter("the smooth gradient runs the nominal model only; the study has [faults] "
-                                     "(use --gradient-from differences)", param_hint="--gradient-from")
-        import optuna
-
-        from seattune.optimize.gradient import DEFAULT_SCHEDULE, run_gradient
-        from seattune.optimize.trust_region import run_trust_region
-
-        if gradient_from == "differences" and smoothing is not None:
-            raise InputError("--smoothing", f"{smoothing!r}: only --gradient-from smooth has smoothing levels")
-        try:
-            schedule = list(DEFAULT_SCHEDULE) if smoothing is None else [float(x) for x in smoothing.split(",")]
-            assert schedule and all(x > 0 for x in schedule)
-        except (ValueError, AssertionError):
-            raise InputError("--smoothing", f"{smoothing!r}: expected positive numbers like 0.3,0.1,0.03") from None
-        try:
-            if gradient_from == "differences":
-                trial = run_trust_region(study, storage_url=url, hybrid=hybrid, n_jobs=n_jobs, max_iterations=iterations,
-                                         timeout_s=timeout_s, allow_changed_problem=allow_changed_problem,
-                                         echo=click.echo)
-            else:
-                trial = run_gradient(study, storage_url=url, hybrid=hybrid, schedule=schedule,
-                                     max_iterations=iterations, jit=jit, timeout_s=timeout_s,
-                                     allow_changed_problem=allow_changed_problem, echo=click.echo)
-        except Fault:
-            raise
-        except ValueError as exc:
-            raise InputError(str(study_file), str(exc)) from None
-        click.echo(f"gradient-based result added as trial {trial.number} (start: {trial.user_attrs['start']}): "
-                   f"values {trial.values}, feasible {trial.user_attrs['feasible']}")
-        ostudy = optuna.load_study(study_name=study.name, storage=url if "://" in url else _journal(url))
-    elif backend == "dask":
-        from seattune.optimize._cluster import connect
-
-        client = connect(scheduler)
-        try:
-            ostudy = run_study(study, storage_url=url, n_trials=n_trials, timeout_s=timeout_s, n_jobs=n_jobs,
-                               heartbeat_interval_s=heartbeat_s, grace_period_s=grace_s, client=client,
-                               progress=progress, allow_changed_problem=allow_changed_problem)
-        finally:
-            client.close()
-    else:
-        ostudy = run_study(study, storage_url=url, n_trials=n_trials, timeout_s=timeout_s, n_jobs=n_jobs,
-                           heartbeat_interval_s=heartbeat_s, grace_period_s=grace_s, progress=progress,
-                           allow_changed_problem=allow_changed_problem)
-        if getattr(ostudy, "budget_was_spent", False):
-            total = n_trials if n_trials is not None else study.n_trials
-            click.echo(f"nothing to run: study {study.name} already has its {total} trials"
-                       + (" (--timeout has nothing to limit)" if timeout_s is not None else "")
-                       + "; raise --n-trials to run more")
-    click.echo(_summary(ostudy, study))
-    _record_paper_design(ostudy, study)
-    click.echo(f"storage: {redact(url)}")
-
-
-def _record_paper_design(ostudy, study) -> None:
-    """The paper's design's feasibility as a study user attribute (``paper_design``), where
-    optuna-dashboard and ``optuna.load_study(...).user_attrs`` show it beside the trials."""
-    from seattune.optimize.report import feasibility_text, paper_trial
-
-    paper = paper_trial(ostudy.get_trials(deepcopy=False))
-    if paper is not None:
-        ostudy.set_user_attr("paper_design", f"trial {paper.number}: {feasibility_text(study, paper)}")
-
-
-def _check_gradient_options(ctx, gradient, hybrid) -> None:
-    """Gradient options only with --gradient or --hybrid (never silently ignored), and one of the two."""
     from click.core import ParameterSource
 
     from seattune.errors import InputError
+    from seattune.optimize.api import OptionValueError, tune as run
+    from seattune.optimize.report import status_text
 
     if gradient and hybrid:
         raise InputError("--gradient", "given with --hybrid: choose one (--hybrid starts from the best black-box trial)")
-    if not (gradient or hybrid):
-        for name, option in (("gradient_from", "--gradient-from"), ("smoothing", "--smoothing"),
-                             ("iterations", "--iterations"), ("jit", "--jit/--no-jit")):
-            if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
-                raise InputError(option, "applies to the gradient paths only: add --gradient or --hybrid")
-
-
-def _check_distributed_options(url, backend, scheduler, heartbeat_s, grace_s, gradient) -> None:
-    from seattune.errors import InputError
-    from seattune.optimize._cluster import check_address
-
-    if scheduler is not None and backend != "dask":
-        raise InputError("--scheduler", f"{scheduler!r} is given but --backend is {backend!r}: add --backend dask")
-    if backend == "dask":
-        if scheduler is None:
-            raise InputError("--backend", "dask needs --scheduler tcp://HOST:PORT (the address `dask scheduler` prints)")
-        check_address(scheduler)
-        if gradient:
-            raise InputError("--backend", "dask runs black-box trials; --gradient/--hybrid run in this process")
-    heartbeat_storage = url.startswith(("postgresql", "mysql"))
-    for option, value in (("--heartbeat-interval", heartbeat_s), ("--grace-period", grace_s)):
-        if value is not None and not heartbeat_storage:
-            raise InputError(option, f"{value}: only PostgreSQL and MySQL storages have a heartbeat, not "
-                                     f"{url.split('://')[0] if '://' in url else 'a journal file'} (there a run fails "
-                                     "the trials left RUNNING by a killed run when it starts)")
-    if heartbeat_s is not None or grace_s is not None:
-        from seattune.optimize._runner import GRACE_PERIOD_S, HEARTBEAT_INTERVAL_S
-
-        beat, grace = heartbeat_s or HEARTBEAT_INTERVAL_S, grace_s or GRACE_PERIOD_S
-        if grace <= beat:
-            raise InputError("--grace-period", f"{grace} s: expected more than the heartbeat interval ({beat} s), "
-                                               "else live trials look stale")
-
-
-def _journal(url):
-    from seattune.optimize._runner import open_storage
-
-    return open_storage(url)
+    given = {n: ctx.params[n] if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE else None
+             for n in ("gradient_from", "iterations", "jit")}
+    try:
+        result = run(study_file, method="hybrid" if hybrid else "gradient" if gradient else "blackbox",
+                     smoothing=smoothing, **given, storage=storage, results_dir=results_dir, n_trials=n_trials,
+                     timeout_s=timeout_s, n_jobs=n_jobs, seed=seed, backend=backend, scheduler=scheduler,
+                     heartbeat_interval_s=heartbeat_s, grace_period_s=grace_s, echo=click.echo,
+                     allow_changed_problem=allow_changed_problem, progress=not ctx.find_root().params.get("quiet"))
+    except OptionValueError as exc:
+        raise click.BadParameter(exc.problem, param_hint=exc.where) from None
+    trial = result.gradient_trial
+    if trial is not None:
+        click.echo(f"gradient-based result added as trial {trial.number} (start: {trial.user_attrs['start']}): "
+                   f"values {trial.values}, feasible {trial.user_attrs['feasible']}")
+    if result.budget_was_spent:
+        click.echo(f"nothing to run: study {result.study_name} already has its "
+                   f"{n_trials if n_trials is not None else result.definition.n_trials} trials"
+                   + (" (--timeout has nothing to limit)" if timeout_s is not None else "")
+                   + "; raise --n-trials to run more")
+    click.echo(status_text(result.optuna_study, result.definition))
+    click.echo(f"storage: {result.storage_url}")
 
 
 @click.command("status")
@@ -207,66 +105,10 @@ def _journal(url):
 def status(study, storage, results_dir):
     """Summarise a study (a study file or a study name): trials by state, best feasible trials."""
     from seattune.optimize._store import open_study
+    from seattune.optimize.report import status_text
 
     ostudy, definition = open_study(study, storage=storage, results_dir=results_dir)
-    click.echo(_summary(ostudy, definition))
-
-
-def _summary(ostudy, definition) -> str:
-    import collections
-
-    from seattune.optimize._store import feasible_complete
-
-    trials = ostudy.get_trials(deepcopy=False)
-    states = collections.Counter(t.state.name for t in trials)
-    names = ostudy.user_attrs.get("objectives") or [f"objective_{i}" for i in range(len(ostudy.directions))]
-    lines = [f"study {ostudy.study_name}: {len(trials)} trials ("
-             + ", ".join(f"{k.lower()} {v}" for k, v in sorted(states.items())) + ")"]
-    feas = feasible_complete(ostudy)
-    lines.append(f"feasible complete trials: {len(feas)}")
-    from seattune.optimize.report import summary_lines
-
-    lines += summary_lines(ostudy, definition)
-    if feas and len(ostudy.directions) > 1:
-        from seattune.optimize.pareto import feasible_front
-
-        front = feasible_front(ostudy)
-        lines.append(f"Pareto set: {len(front)} trials: " + ", ".join(str(t.number) for t in front))
-    lines += _warning_lines(trials, definition)
-    failed = [t for t in trials if t.state.name == "FAIL"][:5]
-    for t in failed:
-        lines.append(f"failed trial {t.number}: {_fail_reason(t, trials)}")
-    return "\n".join(lines)
-
-
-def _warning_lines(trials, definition) -> list[str]:
-    """The criteria warnings of the study's trials, told once (each trial keeps its own in the
-    user attribute ``criteria_warnings``); where the record was too short, how to lengthen it."""
-    warned = [t for t in trials if t.user_attrs.get("criteria_warnings")]
-    if not warned:
-        return []
-    first = warned[0]
-    lines = [f"criteria warnings in {len(warned)} of {len(trials)} trials (each trial's are its user attribute "
-             f"criteria_warnings); first, trial {first.number}: {first.user_attrs['criteria_warnings'][0]}"]
-    if any("no rebound peak" in w for t in warned for w in t.user_attrs["criteria_warnings"]):
-        now = f"{definition.duration_s:g} s" if definition is not None else "0.4 s"
-        where = f" in {definition.path}" if definition is not None else ""
-        lines.append(f"  to simulate longer, set [study] duration_s (now {now}){where}, e.g. duration_s = 0.6: a "
-                     "changed problem, so under a new study name (or resume with --allow-changed-problem)")
-    return lines
-
-
-def _fail_reason(trial, trials) -> str:
-    """Why ``trial`` failed: its ``error`` attribute (seattune records one for every failure it
-    makes), else it was failed by another process's heartbeat check (PostgreSQL, MySQL: Optuna
-    records no reason), which names its retry where there is one."""
-    reason = trial.user_attrs.get("error") or trial.system_attrs.get("fail_reason")
-    if reason:
-        return reason
-    retry = next((t.number for t in trials if (t.system_attrs.get("retry_history") or [None])[-1] == trial.number),
-                 None)
-    return ("no heartbeat within the grace period: its worker was lost (failed by the heartbeat check"
-            + (f"; retried as trial {retry})" if retry is not None else ")"))
+    click.echo(status_text(ostudy, definition))
 
 
 @click.command("repair-journal")
