@@ -11,9 +11,10 @@ Irreversible elements are states, never Python flags:
 * ``seat.recliner_plastic`` (rad): plastic rotation of the recliner (viscoplastic with a short
   relaxation time: the elastic torque can exceed the yield curve only transiently).
 
-Both seats have the same breakaway element, recliner, foams and belt (paper, Section 3.2); the
-passive seat's energy absorber under the seat-pan is a nonlinear Kelvin element, the semiactive
-seat's is the MR damper (``seattune.model.damper``).
+Every seat has the same breakaway element, recliner, foams and belt (paper, Section 3.2); only
+the energy absorber under the seat-pan differs, a registered component of
+``seattune.model.absorbers`` (the passive seat's nonlinear Kelvin element, the semiactive seat's
+MR damper, ``seattune.model.damper``; the seats in ``seattune.model.seats``).
 """
 
 from __future__ import annotations
@@ -92,11 +93,4 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("seat.shoulder_belt.k", 6.0e4, "N/m", "diagonal belt stiffness (webbing and retractor, as the lap belt)", 0.0, 1e7),
     Parameter("seat.shoulder_belt.c", 300.0, "N*s/m", "diagonal belt damping", 0.0, 1e5),
     Parameter("seat.shoulder_belt.slack", 0.03, "m", "diagonal belt slack at T0 (the webbing lies on the chest, the retractor gives some film spool; calibrated to the rebound)", 0.0, 0.2, calibrated=True),
-)
-
-KELVIN_PARAMETERS: tuple[Parameter, ...] = (
-    # the passive seat's energy absorber under the seat-pan (the semiactive seat has the MR damper)
-    Parameter("seat.kelvin.k", 2.0e4, "N/m", f"Kelvin element linear stiffness; {_CAL}", 0.0, 1e7, calibrated=True),
-    Parameter("seat.kelvin.k3", 5.0e6, "N/m^3", f"Kelvin element cubic stiffness; {_CAL}", 0.0, 1e10, calibrated=True),
-    Parameter("seat.kelvin.c", 3.0e3, "N*s/m", f"Kelvin element damping; {_CAL}", 0.0, 1e6, calibrated=True),
 )

@@ -1,30 +1,31 @@
-"""The registry of seats: each kind names its energy absorber under the seat-pan and its default
-controller (paper, Section 3: the passive benchmark seat has a Kelvin element; the semiactive
-seat replaces it by the MR damper under a controller, everything else the same). Pure data, no
-CasADi, so the command line builds its ``--seat`` choices from it cheaply."""
+"""The registry of seats: each kind names its energy absorber under the seat-pan (a registered
+``seattune.model.absorbers`` component) and its default controller (paper, Section 3: the passive
+benchmark seat has a Kelvin element; the semiactive seat replaces it by the MR damper under a
+controller, everything else the same). Pure data, no CasADi, so the command line builds its
+``--seat`` choices from it cheaply; every seat name is checked here (:func:`seat_kind`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from seattune.errors import InputError
+
 
 @dataclass(frozen=True)
 class SeatKind:
     name: str
-    absorber: str                 # "kelvin" (passive element) or "mr_damper" (semiactive)
+    absorber: str                 # a name in seattune.model.absorbers.ABSORBERS
     default_controller: str | None
     description: str
+    paper: bool = False
+    """One of the paper's two seats: the pair ``evaluate --compare`` compares by default."""
 
     @property
     def controlled(self) -> bool:
         """Whether the seat takes a controller (``ModelOptions.controller``; fault scenarios,
-        which act on its sensors, controller and damper)."""
+        which act on its sensors, controller and damper). Its absorber then follows the
+        controller's command (``Absorber.commanded``)."""
         return self.default_controller is not None
-
-    @property
-    def has_mr_damper(self) -> bool:
-        """Whether the absorber is the MR damper (its parameters, its exact Bouc-Wen update)."""
-        return self.absorber == "mr_damper"
 
     def controller_or_default(self, controller: str | None) -> str | None:
         """``controller``, or the seat's default where it is None (None for an uncontrolled seat)."""
@@ -33,14 +34,21 @@ class SeatKind:
 
 SEATS: dict[str, SeatKind] = {
     "passive": SeatKind("passive", "kelvin", None,
-                        "the passive benchmark seat: nonlinear Kelvin element under the seat-pan"),
+                        "the passive benchmark seat: nonlinear Kelvin element under the seat-pan", paper=True),
     "semiactive": SeatKind("semiactive", "mr_damper", "paper",
-                           "the MR-damper seat under a controller (model/controllers/)"),
+                           "the MR-damper seat under a controller (model/controllers/)", paper=True),
+    "viscous": SeatKind("viscous", "viscous", None,
+                        "the passive seat with a linear viscous damper instead of the Kelvin element "
+                        "(model/absorbers/viscous.py)"),
 }
 
+PAPER_SEATS: tuple[str, ...] = tuple(name for name, kind in SEATS.items() if kind.paper)
+"""The paper's seats (passive, semiactive), in registry order."""
 
-def seat_kind(name: str) -> SeatKind:
-    """The registered seat ``name``; ValueError listing the choices otherwise."""
+
+def seat_kind(name: str, where: str = "seat") -> SeatKind:
+    """The registered seat ``name``; an InputError naming ``where`` (the key or option it came
+    from), the value and the registered seats otherwise."""
     if name not in SEATS:
-        raise ValueError(f"seat must be one of {tuple(SEATS)}, got {name!r}")
+        raise InputError(where, f"{name!r} is not a registered seat; a seat must be one of {tuple(SEATS)}")
     return SEATS[name]

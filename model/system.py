@@ -29,7 +29,8 @@ from typing import Mapping
 
 import casadi as ca
 
-from seattune.model import _recursive, damper, occupant, seat
+from seattune.model import _recursive, occupant, seat, seats
+from seattune.model.absorbers import OUTPUTS as ABSORBER_OUTPUTS, get_absorber
 from seattune.model.seats import SEATS, seat_kind
 from seattune.model.controllers import DEFAULT_CONTROLLER, SENSED, STANDARD_OUTPUTS, get_controller
 from seattune.model._planar import perp, rot, vec
@@ -78,8 +79,8 @@ class ModelOptions:
     and a linear solve, O(n^3): kept as the independent reference the tests compare with)."""
 
     controller: str | None = None
-    """The semiactive seat's controller (a name in ``seattune.model.controllers.CONTROLLERS``;
-    None: ``paper``). The passive seat has none."""
+    """The controller of a controlled seat (a name in ``seattune.model.controllers.CONTROLLERS``;
+    None: the seat's default, ``paper`` for the semiactive seat). The other seats have none."""
 
     switch_eps: tuple = ()
     """Experiment only (the roughness diagnosis, ``benchmarks/roughness.py``): ``((site, eps), ...)``
@@ -97,34 +98,38 @@ class ModelOptions:
         return self.seat if self.controller in (None, DEFAULT_CONTROLLER) else f"{self.seat}:{self.controller}"
 
     def __post_init__(self):
-        kind = seat_kind(self.seat)
+        kind = seat_kind(self.seat, "ModelOptions.seat")  # an unknown name: InputError listing the seats
         if kind.controlled and self.controller is None:
             object.__setattr__(self, "controller", kind.default_controller)
         if not kind.controlled and self.controller is not None:
-            raise ValueError(f"the passive seat has no controller, got controller={self.controller!r}")
+            raise InputError("ModelOptions.controller", f"{self.controller!r}: the {self.seat} seat has no "
+                                                        "controller; expected None")
         if self.controller is not None:
             get_controller(self.controller, "ModelOptions.controller")
         if self.dynamics not in DYNAMICS:
-            raise ValueError(f"dynamics must be one of {DYNAMICS}, got {self.dynamics!r}")
+            raise InputError("ModelOptions.dynamics", f"{self.dynamics!r}: expected one of {DYNAMICS}")
         if self.smoothing < 0:
-            raise ValueError(f"smoothing must be >= 0, got {self.smoothing}")
+            raise InputError("ModelOptions.smoothing", f"{self.smoothing}: expected >= 0")
         occupant.load_occupant(self.occupant)  # an unknown name: InputError listing the choices
         for site, site_eps in self.switch_eps:
             if site not in SWITCH_SITES or not site_eps > 0:
-                raise ValueError(f"switch_eps: expected (site in {sorted(SWITCH_SITES)}, eps > 0), got {(site, site_eps)}")
+                raise InputError("ModelOptions.switch_eps", f"{(site, site_eps)}: expected (site in "
+                                                            f"{sorted(SWITCH_SITES)}, eps > 0)")
         if self.smoothing_input and self.smoothing != 0:
-            raise ValueError("smoothing_input=True takes the width as an input: smoothing must be 0")
+            raise InputError("ModelOptions.smoothing", f"{self.smoothing}: smoothing_input=True takes the width "
+                                                       "as an input; expected smoothing = 0")
 
 
 @dataclass(frozen=True)
 class SeatModel:
     """A declared, frozen model: names and compiled symbolic functions.
 
-    rhs(x, p, t, a_f) -> (xdot, w): state derivative; w is the damper's internal relative rate
-        xd - ydot (m/s) that drives the Bouc-Wen variable z (0 for the passive seat).
+    rhs(x, p, t, a_f) -> (xdot, w): state derivative; w is the absorber's internal relative rate
+        (``AbsorberTerms.internal_rate``: the MR damper's xd - ydot (m/s) that drives its Bouc-Wen
+        variable z; 0 for the other absorbers).
     outputs(x, p, t, a_f, v_f) -> y: the OUTPUTS channels.
     control(x, p, t, a_f, v_f) -> x: the state with the controller states updated by one control
-        period (identity for the passive seat); takes dt_control as the last parameter-like
+        period (identity for a seat without a controller); takes dt_control as the last parameter-like
         input ``dtc``.
     points(x, p) -> 2 x n: car-frame positions of STICK_POINTS and the seat's outline.
     """
@@ -139,7 +144,7 @@ class SeatModel:
     points: ca.Function = field(repr=False)
     exact_substeps: tuple = ()
     """States advanced exactly over each step (:class:`seattune.model.substep.ExactSubstep`),
-    declared by the elements that have them (the MR damper's z); the integrator applies them."""
+    declared by the absorber where it has them (the MR damper's z); the integrator applies them."""
 
     @property
     def n_states(self) -> int:
@@ -174,15 +179,12 @@ CALIBRATED_FILE = Path(__file__).with_name("calibrated.toml")
 
 def declared_parameters(seat_kind: str, controller: str | None = None,
                         occupant_name: str = occupant.DEFAULT_OCCUPANT) -> tuple[Parameter, ...]:
-    """The components' declarations with their prior defaults (before calibration); the
-    semiactive seat's include its ``controller``'s (None: the default, ``paper``); the
-    occupant's defaults are ``occupant_name``'s."""
-    out = [*occupant.parameters(occupant.load_occupant(occupant_name)), *seat.PARAMETERS]
-    kind = SEATS.get(seat_kind, SEATS["passive"])
-    if kind.has_mr_damper:
-        out += [*damper.PARAMETERS]
-    else:
-        out += [*seat.KELVIN_PARAMETERS]
+    """The components' declarations with their prior defaults (before calibration): the
+    occupant's (``occupant_name``'s defaults), the seat's, its absorber's and, for a controlled
+    seat, its ``controller``'s (None: the seat's default, ``paper``)."""
+    kind = seats.seat_kind(seat_kind)
+    out = [*occupant.parameters(occupant.load_occupant(occupant_name)), *seat.PARAMETERS,
+           *get_absorber(kind.absorber).parameters]
     if kind.controlled:
         out += [*get_controller(controller or kind.default_controller or DEFAULT_CONTROLLER).parameters]
     return tuple(out)
@@ -253,14 +255,19 @@ class _Builder:
         self.p = {prm.name: self.p_sym[i] for i, prm in enumerate(self.params)}
         self.sw = Switches(self.p[SMOOTHING_EPS.name] if options.smoothing_input else options.smoothing,
                            sites=dict(options.switch_eps))
-        self.semi = seat_kind(options.seat).absorber == "mr_damper"
+        self.absorber = get_absorber(seat_kind(options.seat).absorber, f"seat {options.seat!r}: absorber")
+        if self.absorber.commanded != (self.ctrl is not None):
+            raise ValueError(f"seat {options.seat!r}: absorber {self.absorber.name!r} "
+                             f"{'needs' if self.absorber.commanded else 'takes no'} controller")
         names = [*seat.COORDINATES, *occupant.COORDINATES]
         self.nq = len(names)
         self.coords = tuple(names)
-        states = [*(f"q.{n}" for n in names), *(f"qd.{n}" for n in names), *seat.STATES]
-        if self.semi:
-            states += [*damper.STATES, *(f"control.{n}" for n in self.ctrl.states)]
+        states = [*(f"q.{n}" for n in names), *(f"qd.{n}" for n in names), *seat.STATES, *self.absorber.states]
+        if self.ctrl is not None:
+            states += [f"control.{n}" for n in self.ctrl.states]
         states += ["energy.work_floor", "energy.work_elements", "energy.damper_work"]
+        if len(set(states)) != len(states):
+            raise ValueError(f"absorber {self.absorber.name!r}: states {self.absorber.states} repeat the model's")
         self.states = tuple(states)
         self.x = ca.SX.sym("x", len(states))
         self.t = ca.SX.sym("t")
@@ -548,8 +555,8 @@ class _Builder:
         ramp = sw.clip(pen / DAMPING_RAMP_M, 0, 1, 0.01)
         f_stop = -sw.pos(p["seat.stop.k"] * sw.pos(pen, 1e-4) + p["seat.stop.c"] * (-xd) * ramp, 1.0)
         f_x = -f_bk - f_stop  # force on the seat-pan along x
-        if not self.semi:
-            f_x += -self._kelvin_force()
+        if self.absorber.in_rail_force:
+            f_x += -self._absorber_terms().force
         Q[0] += f_x
         # recliner: elastic-viscoplastic with hardening, bottoming out, viscous damping
         th_p = self.s("seat.recliner_plastic")
@@ -560,27 +567,18 @@ class _Builder:
         Q[1] += -(t_el + t_bottom + p["seat.recliner.c"] * thd)
         return Q, rates
 
-    def _kelvin_force(self):
-        """Passive seat's Kelvin element force (N, the damper's convention: on the seat-pan -F)."""
-        p, x, xd = self.p, self.q[0], self.qd[0]
-        return p["seat.kelvin.k"] * x + p["seat.kelvin.k3"] * x ** 3 + p["seat.kelvin.c"] * xd
+    def _absorber_terms(self):
+        """The absorber between floor and seat-pan, in relative coordinates. Asked once by
+        :meth:`build` and once more by :meth:`_seat_elements` where its force joins the rail's:
+        each use builds its own expression, as the model did before absorbers were components,
+        so the passive model's graph (and compiled code) is that model's."""
+        return self.absorber.terms(self.p, self.q[0], self.qd[0], self.s, self.sw)
 
-    def _damper(self):
-        """MR damper between floor and seat-pan (relative coordinates)."""
-        # n is structural (the exact z update is derived for n = 2; simulators check the value).
-        # A symbolic exponent would also put log(|z|) = -inf into the derivatives at z = 0.
-        p, sw = {**self.p, "damper.n": 2.0}, self.sw
-        x, xd = self.q[0], self.qd[0]
-        y, z, V = self.s("damper.y"), self.s("damper.z"), self.s("damper.V")
-        u = self.s("control.u")
-        ydot = damper.damper_ydot(p, x, xd, y, z, V)
-        F = damper.damper_force(p, x, xd, y, z, V)
-        w = xd - ydot
+    def _absorber_force(self, F):
+        """The generalized force of the absorber's F where it is not summed into the rail's."""
         Q = ca.SX.zeros(self.nq)
         Q[0] += -F
-        rates = {"damper.y": ydot, "damper.z": damper.damper_zdot(p, w, z, sw),
-                 "damper.V": damper.voltage_rate(p, V, u)}
-        return Q, rates, F, w
+        return Q
 
     # ---------------------------------------------------------------- assembly
     def build(self) -> SeatModel:
@@ -592,12 +590,11 @@ class _Builder:
         Q_j, torques = self._joints()
         Q_s, seat_rates = self._seat_elements()
         Q_other = Q_b + Q_j + Q_s  # the elements other than the contacts
-        F_mr, w = 0, 0
-        rates = dict(seat_rates)
-        if self.semi:
-            Q_d, d_rates, F_mr, w = self._damper()
-            Q_other += Q_d
-            rates.update(d_rates)
+        absorbed = self._absorber_terms()
+        F_mr, w = absorbed.force, absorbed.internal_rate
+        if not self.absorber.in_rail_force:
+            Q_other += self._absorber_force(F_mr)
+        rates = {**seat_rates, **absorbed.rates}
         # pre-load making q = 0 an equilibrium at rest (see module docstring); p only
         Q_pre = -ca.substitute(self.Q_grav + Q_c + Q_b, ca.vertcat(self.x, self.t),
                                ca.DM.zeros(len(self.states) + 1))
@@ -611,11 +608,10 @@ class _Builder:
             xdot[self.idx[name]] = r
         xdot[self.idx["energy.work_floor"]] = self.power_floor
         xdot[self.idx["energy.work_elements"]] = power_elements
-        xdot[self.idx["energy.damper_work"]] = F_mr * self.qd[0] if self.semi else \
-            self._kelvin_force() * self.qd[0]
+        xdot[self.idx["energy.damper_work"]] = F_mr * self.qd[0]
         rhs = ca.Function("rhs", [self.x, self.p_sym, self.t, self.a_f], [xdot, w],
                           ["x", "p", "t", "a_f"], ["xdot", "w"])
-        outputs = self._outputs(qdd, fn, belt_t, torques, F_mr)
+        outputs = self._outputs(qdd, fn, belt_t, torques, absorbed)
         channels = self._channels()
         out_fn = ca.Function("outputs", [self.x, self.p_sym, self.t, self.a_f, self.v_f],
                              [ca.vertcat(*[outputs[k] for k in channels])],
@@ -630,13 +626,11 @@ class _Builder:
                          exact_substeps=self._exact_substeps())
 
     def _exact_substeps(self) -> tuple:
-        """The exact sub-step updates the seat's elements declare (the MR damper's z)."""
-        if not self.semi:
-            return ()
+        """The exact sub-step updates the absorber declares (the MR damper's z)."""
         eps = self.o.smoothing
         switches_of = (lambda pm: Switches(pm[SMOOTHING_EPS.name])) if self.o.smoothing_input else \
             (lambda pm: Switches(eps))
-        return (damper.z_substep(self.idx, [prm.name for prm in self.params], switches_of),)
+        return self.absorber.exact_substeps(self.idx, [prm.name for prm in self.params], switches_of)
 
     @staticmethod
     def _segment_of(point):
@@ -651,7 +645,7 @@ class _Builder:
         J = ca.jacobian(pos, self.q)
         return ca.mtimes(J, qdd) + ca.jtimes(ca.mtimes(J, self.qd), self.q, self.qd)
 
-    def _outputs(self, qdd, fn, belt_t, torques, F_mr):
+    def _outputs(self, qdd, fn, belt_t, torques, absorbed):
         import math
         p = self.p
         P = self.occ.posture
@@ -705,8 +699,7 @@ class _Builder:
             "recliner_plastic_deg": self.s("seat.recliner_plastic") * deg,
             "belt_force_n": belt_t,
             "shoulder_belt_force_n": self.shoulder_belt_tension,
-            "damper_force_n": F_mr if self.semi else self._kelvin_force(),
-            "damper_voltage_v": self.s("damper.V") if self.semi else 0,
+            **{k: absorbed.outputs.get(k, 0) for k in ABSORBER_OUTPUTS}, "damper_force_n": absorbed.force,
             "seatpan_v_m_s": self.v_f + self.qd[0],
             "head_x_m": head_c[0],
             "head_z_m": head_c[1],
@@ -748,7 +741,7 @@ class _Builder:
         return available
 
     def _control(self, qdd, fn, F_mr):
-        if not self.semi:
+        if self.ctrl is None:
             return ca.Function("control", [self.x, self.p_sym, self.t, self.a_f, self.v_f, self.dtc], [self.x],
                                ["x", "p", "t", "a_f", "v_f", "dtc"], ["x_next"])
         names = self.ctrl.states

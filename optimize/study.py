@@ -4,7 +4,7 @@ A study file::
 
     [study]
     name = "semiactive-controller"      # default: the file name
-    seat = "semiactive"                  # passive | semiactive
+    seat = "semiactive"                  # a registered seat (model/seats.py): passive | semiactive | viscous
     controller = "paper"                 # semiactive seat only: paper | onoff | skyhook
     occupant = "m50"                     # m50 (default, calibrated) | f05 | m95 (scaled, uncalibrated),
                                          # or a list (robust: the pulse set runs for each occupant,
@@ -121,7 +121,7 @@ from typing import Any, Mapping
 
 from seattune import _input
 from seattune.errors import InputError
-from seattune.model.seats import SEATS
+from seattune.model.seats import SEATS, seat_kind
 from seattune.optimize.space import DesignVariable, parse_design_variables
 
 log = logging.getLogger(__name__)
@@ -409,12 +409,10 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
              f"{w}: study")
     name = check_study_name(_get(study, "name", str, f"{w}: study", path.stem), f"{w}: study.name")
     seat = _get(study, "seat", str, f"{w}: study", required=True)
-    if seat not in SEATS:
-        raise InputError(f"{w}: study.seat", f"{seat!r}: expected {' or '.join(map(repr, SEATS))}")
-    kind = SEATS[seat]
+    kind = seat_kind(seat, f"{w}: study.seat")  # the registry (model/seats.py): InputError listing the seats
     controller = _get(study, "controller", str, f"{w}: study", kind.default_controller)
     if not kind.controlled and controller is not None:
-        raise InputError(f"{w}: study.controller", f"{controller!r}: the passive seat has no controller")
+        raise InputError(f"{w}: study.controller", f"{controller!r}: the {seat} seat has no controller")
     if controller is not None:
         from seattune.model.controllers import get_controller
 

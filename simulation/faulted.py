@@ -38,7 +38,7 @@ class _SensingBuilder(_Builder):
 
     def _control(self, qdd, fn, F_mr):
         out = super()._control(qdd, fn, F_mr)
-        if self.semi:
+        if self.ctrl is not None:
             av = self._sensed(qdd, fn, F_mr)
             self.sensed_fn = ca.Function("sensed", [self.x, self.p_sym, self.t, self.a_f, self.v_f],
                                          [ca.vertcat(*[av[k] for k in SENSED])],

@@ -25,6 +25,7 @@ from seattune.model.parameters import ParameterSet
 from seattune.model.system import ModelOptions, SeatModel, build_model
 from seattune.simulation import _cache
 from seattune.simulation.integrator import N_INPUTS, ROW, build_output_step, build_trajectory
+from seattune.model.absorbers import get_absorber
 from seattune.model.seats import seat_kind
 
 log = logging.getLogger(__name__)
@@ -186,8 +187,7 @@ class Simulator:
 
     def _simulate(self, pulse, pset: ParameterSet) -> tuple[np.ndarray, np.ndarray]:
         """States (n_states x N+1) and outputs (outputs x N+1) from T0 to the end."""
-        if seat_kind(self.model.options.seat).has_mr_damper and pset["damper.n"] != 2.0:
-            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
+        get_absorber(seat_kind(self.model.options.seat).absorber).check_values(pset)
         U, end_inputs = self._pulse_inputs(pulse)
         p = np.asarray(pset.vector(), dtype=float)
         x0 = np.asarray(self.model.initial_state(), dtype=float)

@@ -193,7 +193,7 @@ def test_seat_registry_names_each_seat_its_absorber_and_default_controller():
     from seattune.model.system import ModelOptions
 
     assert {k: (s.absorber, s.default_controller) for k, s in SEATS.items()} == {
-        "passive": ("kelvin", None), "semiactive": ("mr_damper", "paper")}
+        "passive": ("kelvin", None), "semiactive": ("mr_damper", "paper"), "viscous": ("viscous", None)}
     assert ModelOptions(seat="semiactive").controller == "paper" and ModelOptions(seat="passive").controller is None
     with pytest.raises(ValueError, match="seat must be one of"):
         seat_kind("hovercraft")

@@ -99,7 +99,7 @@ OCCUPANT = click.option(
 def check_controller(seat: str, controller: str | None) -> str | None:
     """``controller`` for the semiactive seat; a usage error where it is given for the passive seat."""
     if controller is not None and not seat_kind(seat).controlled:
-        raise click.BadParameter(f"{controller!r}: the passive seat has no controller; expected --seat semiactive",
+        raise click.BadParameter(f"{controller!r}: the {seat} seat has no controller; expected --seat semiactive",
                                  param_hint="--controller")
     return controller
 
@@ -115,13 +115,12 @@ def read_params(params_file: Path | None, seat: str, controller: str | None = No
     values = read_parameter_values(params_file)
     mine = model_parameters(seat, controller=controller)
     declared = {p.name for p in mine}
-    here = "passive seat" if not seat_kind(seat).controlled else f"semiactive seat with the {controller or 'paper'} controller"
+    here = f"{seat} seat" if not seat_kind(seat).controlled else f"{seat} seat with the {controller or 'paper'} controller"
     for other_seat, other_ctrl in model_variants():
         other = {p.name for p in model_parameters(other_seat, controller=other_ctrl)} - declared
         foreign = [k for k in values if k in other]
         if foreign:
-            there = "semiactive seat" if seat == "passive" else \
-                "passive seat" if other_seat == "passive" else f"{other_ctrl} controller"
+            there = f"{other_seat} seat" if other_seat != seat else f"{other_ctrl} controller"
             raise InputError(str(params_file), f"parameters {foreign[:5]} belong to the {there}, not the {here}")
     ParameterSet(mine, values, origin=str(params_file))  # validates
     return values
