@@ -52,3 +52,9 @@ def seat_kind(name: str, where: str = "seat") -> SeatKind:
     if name not in SEATS:
         raise InputError(where, f"{name!r} is not a registered seat; a seat must be one of {tuple(SEATS)}")
     return SEATS[name]
+
+
+def seat_pairs(seats, controller: str | None = None) -> list[tuple[str, str | None]]:
+    """(seat, controller) for each of the registered ``seats``: a controlled seat with
+    ``controller`` (None: its default), the others with None."""
+    return [(s, seat_kind(s).controller_or_default(controller) if seat_kind(s).controlled else None) for s in seats]

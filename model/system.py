@@ -220,6 +220,18 @@ def model_parameters(seat_kind: str, calibrated: Path | None = CALIBRATED_FILE, 
                  if p.name in values else p for p in out)
 
 
+def values_for_model(params_file: Path | None, seat_kind: str, controller: str | None = None) -> dict[str, float]:
+    """The values of the parameter file ``params_file`` (None: none) that the (``seat_kind``,
+    ``controller``) model has, every key validated against the union of all models: one file
+    applied to several seats (``evaluate --compare``, ``simulate --compare``)."""
+    if params_file is None:
+        return {}
+    values = read_parameter_values(params_file)
+    ParameterSet(all_parameters(), values, origin=str(params_file))  # validates every key
+    names = {p.name for p in model_parameters(seat_kind, controller=controller)}
+    return {k: v for k, v in values.items() if k in names}
+
+
 def model_variants() -> list[tuple[str, str | None]]:
     """Every (seat, controller) pair a model can be built for."""
     from seattune.model.controllers import CONTROLLERS

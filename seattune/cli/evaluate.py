@@ -1,4 +1,5 @@
-"""``seattune evaluate``: one or both seats over a pulse set -> one CSV row per pulse."""
+"""``seattune evaluate``: one seat, or several (--compare), over a pulse set -> one CSV row per
+pulse (and seat)."""
 
 from __future__ import annotations
 
@@ -7,14 +8,17 @@ from pathlib import Path
 import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, check_output_file, read_params
-from seattune.model.seats import SEATS
+from seattune.model.seats import PAPER_SEATS, SEATS, seat_pairs
 
 
-def parse_variants(spec: str) -> list[tuple[str, str | None]]:
+def parse_variants(spec: str, controller: str | None = None) -> list[tuple[str, str | None]]:
     """``passive,semiactive:onoff,...`` -> [(seat, controller), ...]; ``semiactive`` alone is
-    the paper's controller. A one-line usage error names a bad entry and the choices."""
+    the paper's controller; ``seats``: every registered seat (a controlled one with
+    ``controller``, default its own). A one-line usage error names a bad entry and the choices."""
     from seattune.model.system import model_variants
 
+    if spec.strip() == "seats":
+        return seat_pairs(SEATS, controller)
     known = {(s, c): None for s, c in model_variants()}
     out = []
     for item in (x.strip() for x in spec.split(",") if x.strip()):
@@ -32,16 +36,9 @@ def parse_variants(spec: str) -> list[tuple[str, str | None]]:
     return out
 
 
-def variant_label(seat: str, controller: str | None) -> str:
-    """``passive``, ``semiactive`` (the paper's controller) or ``semiactive:<controller>``."""
-    from seattune.model.system import ModelOptions
-
-    return ModelOptions(seat=seat, controller=controller).label
-
-
 @click.command("evaluate")
-@click.option("--seat", type=click.Choice(["passive", "semiactive"]), default="passive", show_default=True,
-              help="Seat model (ignored with --compare, which evaluates both).")
+@click.option("--seat", type=click.Choice(tuple(SEATS)), default="passive", show_default=True,
+              help="Seat model (ignored with --compare, which evaluates several).")
 @CONTROLLER
 @OCCUPANT
 @click.option("--pulses", "pulse_spec", default="all", show_default=True,
@@ -50,11 +47,12 @@ def variant_label(seat: str, controller: str | None) -> str:
 @click.option("--out", "out_file", required=True, callback=check_output_file, type=click.Path(dir_okay=False, path_type=Path),
               help="CSV file: one row per pulse (and seat).")
 @click.option("--compare", is_flag=True,
-              help="Evaluate several (seat, controller) pairs (--variants; default both seats, the semiactive one "
-                   "with --controller) with the defaults (--params applies to the keys each has) and draw the "
-                   "Figure 8-style box plot next to the CSV.")
+              help="Evaluate several (seat, controller) pairs (--variants; default the paper's two seats, the "
+                   "semiactive one with --controller) with the defaults (--params applies to the keys each has) "
+                   "and draw the Figure 8-style box plot next to the CSV.")
 @click.option("--variants", default=None,
-              help="With --compare: the pairs, e.g. passive,semiactive:paper,semiactive:onoff,semiactive:skyhook.")
+              help="With --compare: the pairs, e.g. passive,semiactive:paper,semiactive:onoff,viscous, or 'seats' "
+                   "(every registered seat: " + ", ".join(SEATS) + ").")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Worker processes.")
 @click.option("--protocol", default="kaya2024", show_default=True,
               help="Scoring protocol: kaya2024 (the paper's Table 5), euroncap2026, or a protocol TOML file.")
@@ -71,6 +69,7 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
     from seattune.pulses.io import resolve_pulses
     from seattune.scoring.euroncap import load_protocol
     from seattune.scoring.plots import plot_percent_of_capping
+    from seattune.model.system import ModelOptions, values_for_model
     from seattune.simulation.batch import evaluate_pulses
 
     if variants is not None and not compare:
@@ -94,8 +93,7 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
         return evaluate_faults(seat, controller, resolve_pulses(pulse_spec), read_params(params_file, seat, controller),
                                fault_file, scenario_spec, out_file, compare, n_jobs, protocol)
     if compare:
-        pairs = parse_variants(variants) if variants else [(s, k.controller_or_default(controller) if k.controlled else None)
-                                                           for s, k in SEATS.items()]
+        pairs = parse_variants(variants, controller) if variants else seat_pairs(PAPER_SEATS, controller)
     else:
         pairs = [(seat, check_controller(seat, controller))]
     load_protocol(protocol)  # a bad name or file fails before any simulation
@@ -103,8 +101,8 @@ def evaluate(seat, controller, occupant, pulse_spec, params_file, out_file, comp
     header = (["seat"] if compare else []) + ["pulse", "name", *CRITERIA_COLUMNS.values(), "limits", SCORE_COLUMN, "error"]
     rows, by_seat = [], {}
     for s, c in pairs:
-        label = variant_label(s, c)
-        values = read_params(params_file, s, c) if not compare else _shared(params_file, s, c)
+        label = ModelOptions(seat=s, controller=c).label  # passive, semiactive, semiactive:onoff, ...
+        values = read_params(params_file, s, c) if not compare else values_for_model(params_file, s, c)
         evs = evaluate_pulses(s, values, pulses, protocol=protocol, n_jobs=n_jobs, controller=c,
                               occupant=occupant)
         by_seat[label] = evs
@@ -141,20 +139,6 @@ def _fail_if_nothing_evaluated(by_seat, params_file, out_file) -> None:
             raise InputError(str(params_file) if params_file else f"{s} seat",
                              f"every pulse failed on the {s} seat ({len(evs)}/{len(evs)}; errors in {out_file}); "
                              f"first: {evs[0].error}")
-
-
-def _shared(params_file, seat, controller=None):
-    """The values of ``params_file`` that the (seat, controller) model has (every key validated
-    against the union of all models)."""
-    if params_file is None:
-        return {}
-    from seattune.model.parameters import ParameterSet, read_parameter_values
-    from seattune.model.system import all_parameters, model_parameters
-
-    values = read_parameter_values(params_file)
-    ParameterSet(all_parameters(), values, origin=str(params_file))  # validates every key
-    names = {p.name for p in model_parameters(seat, controller=controller)}
-    return {k: v for k, v in values.items() if k in names}
 
 
 def _fmt(v):

@@ -8,11 +8,11 @@ from pathlib import Path
 import click
 
 from seattune.cli._common import CONTROLLER, PARAMS, check_controller, read_params
-from seattune.model.seats import seat_kind
+from seattune.model.seats import SEATS, seat_kind
 
 
 @click.command()
-@click.option("--seat", type=click.Choice(["passive", "semiactive"]), default="semiactive", show_default=True)
+@click.option("--seat", type=click.Choice(tuple(SEATS)), default="semiactive", show_default=True)
 @CONTROLLER
 @PARAMS
 @click.option("--pulses", "pulse_spec", default="SN16,TR24", show_default=True,

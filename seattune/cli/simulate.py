@@ -99,11 +99,11 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
         title = f"{name} seat, {pulse.name}{who}"
         runs = {f"{name} seat": ts}
         if compare:
-            from seattune.cli.evaluate import _shared
+            from seattune.model.system import values_for_model
 
             other = next(s for s in SEATS if s != seat)
             other_sim = Simulator.for_seat(other, options=sim.options, occupant=occupant)
-            runs[f"{other} seat"] = other_sim.run(pulse, _shared(params_file, other)).timeseries
+            runs[f"{other} seat"] = other_sim.run(pulse, values_for_model(params_file, other)).timeseries
             title = f"{name} vs {other} seat, {pulse.name}{who}"
         plots.plot_neck_loads(runs, title, out_dir / "upper_neck_loads.png", windows=protocol.criterion_windows)
         plots.plot_seatpan_velocity(runs, title, out_dir / "seatpan_velocity.png")
