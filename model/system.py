@@ -603,9 +603,9 @@ class _Builder:
         Q_s, seat_rates = self._seat_elements()
         Q_other = Q_b + Q_j + Q_s  # the elements other than the contacts
         absorbed = self._absorber_terms()
-        F_mr, w = absorbed.force, absorbed.internal_rate
+        force, w = absorbed.force, absorbed.internal_rate
         if not self.absorber.in_rail_force:
-            Q_other += self._absorber_force(F_mr)
+            Q_other += self._absorber_force(force)
         rates = {**seat_rates, **absorbed.rates}
         # pre-load making q = 0 an equilibrium at rest (see module docstring); p only
         Q_pre = -ca.substitute(self.Q_grav + Q_c + Q_b, ca.vertcat(self.x, self.t),
@@ -620,7 +620,7 @@ class _Builder:
             xdot[self.idx[name]] = r
         xdot[self.idx["energy.work_floor"]] = self.power_floor
         xdot[self.idx["energy.work_elements"]] = power_elements
-        xdot[self.idx["energy.damper_work"]] = F_mr * self.qd[0]
+        xdot[self.idx["energy.damper_work"]] = force * self.qd[0]  # the work the absorber takes from the slide
         rhs = ca.Function("rhs", [self.x, self.p_sym, self.t, self.a_f], [xdot, w],
                           ["x", "p", "t", "a_f"], ["xdot", "w"])
         outputs = self._outputs(qdd, fn, belt_t, torques, absorbed)
@@ -628,7 +628,7 @@ class _Builder:
         out_fn = ca.Function("outputs", [self.x, self.p_sym, self.t, self.a_f, self.v_f],
                              [ca.vertcat(*[outputs[k] for k in channels])],
                              ["x", "p", "t", "a_f", "v_f"], ["y"])
-        control = self._control(qdd, fn, F_mr)
+        control = self._control(qdd, fn, force)
         pts = ca.horzcat(*[self._point(self._segment_of(k), self.occ.posture[k]) for k in STICK_POINTS],
                          self.pivot, self.pivot + self.p["seat.seatback.height"] * self.e_sb,
                          self.pivot + (self.p["seat.seatback.height"] + 0.23) * self.e_sb)
