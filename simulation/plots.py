@@ -265,13 +265,15 @@ def plot_seatpan_velocity(runs: Mapping[str, Mapping[str, np.ndarray]], title: s
     return _save(fig, path)
 
 
-def plot_damper(ts: Mapping[str, np.ndarray], title: str, path: str | os.PathLike | None = None) -> Figure:
+def plot_damper(ts: Mapping[str, np.ndarray], title: str, path: str | os.PathLike | None = None, *,
+                absorber: str | None = None) -> Figure:
     """Energy absorber: voltages u and V, force, commanded force and M_TE (Figs 13-14).
 
     Panels: command u and effective voltage V (semiactive seat only); the absorber force on the
     seat-pan (kN); the commanded force F_c on its own panel; the effective mass M_TE of the
     computed-torque controller when the run has the channel ``effective_mass_kg`` with non-zero
-    values. The stroke (the seat-pan sliding) is shaded.
+    values. The stroke (the seat-pan sliding) is shaded. ``absorber``: its name in the force
+    panel's legend (``Absorber.label``; None: the MR damper or the Kelvin absorber, by the run).
     """
     t_ms = ts["time_s"] * 1e3
     semi = "control_u_v" in ts and bool(np.any(ts["control_u_v"] != 0) or np.any(ts["commanded_force_n"] != 0))
@@ -288,7 +290,7 @@ def plot_damper(ts: Mapping[str, np.ndarray], title: str, path: str | os.PathLik
             ax.plot(t_ms, ts["damper_voltage_v"], lw=1.6, color="C1", label="effective voltage V")
             _finish(ax, "voltage (V)", "damper voltage")
         elif kind == "force":
-            label = "MR damper force on the seat-pan" if semi else "Kelvin absorber force on the seat-pan"
+            label = f"{absorber or ('MR damper' if semi else 'Kelvin absorber')} force on the seat-pan"
             ax.plot(t_ms, -ts["damper_force_n"] * 1e-3, color="C0", lw=1.2, label=label)
             _finish(ax, "force, forward (kN)", "absorber force")
         elif kind == "commanded":

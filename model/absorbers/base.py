@@ -58,6 +58,7 @@ class Absorber:
 
     name: registry key (a seat kind's ``absorber``).
     summary: one line for reports.
+    label: its name in figure legends ("MR damper").
     parameters: declarations (unit, range, source).
     states: full state names (``<component>.<symbol>``), all 0 at T0.
     commanded: True where the absorber follows a controller's voltage command ``control.u``
@@ -71,6 +72,7 @@ class Absorber:
 
     name: ClassVar[str] = ""
     summary: ClassVar[str] = ""
+    label: ClassVar[str] = ""
     parameters: ClassVar[tuple[Parameter, ...]] = ()
     states: ClassVar[tuple[str, ...]] = ()
     commanded: ClassVar[bool] = False
@@ -96,6 +98,8 @@ class Absorber:
         where = f"absorber {cls.__name__}"
         if not cls.name or not cls.name.isidentifier():
             raise ValueError(f"{where}: name {cls.name!r} must be an identifier")
+        if not cls.label or not cls.summary:
+            raise ValueError(f"{where}: label and summary must be given")
         if len(set(cls.states)) != len(cls.states) or any("." not in s for s in cls.states):
             raise ValueError(f"{where}: states {cls.states} must be unique full names (component.symbol)")
         clash = [s for s in cls.states if s.startswith(("q.", "qd.", "control.", "energy."))]

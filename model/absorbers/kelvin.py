@@ -28,6 +28,7 @@ def kelvin_force(p, x, xd):
 @register
 class KelvinElement(Absorber):
     name = "kelvin"
+    label = "Kelvin absorber"
     summary = "nonlinear Kelvin element: F = k x + k3 x^3 + c xd (the passive seat)"
     parameters = PARAMETERS
     in_rail_force = True

@@ -17,6 +17,7 @@ from seattune.model.absorbers.base import Absorber, AbsorberTerms, register
 @register
 class MRDamper(Absorber):
     name = "mr_damper"
+    label = "MR damper"
     summary = "MR damper, modified Bouc-Wen (Spencer et al. 1997; paper Table 1), voltage from a controller"
     parameters = damper.PARAMETERS
     states = damper.STATES

@@ -35,6 +35,7 @@ def viscous_force(p, xd):
 @register
 class ViscousDamper(Absorber):
     name = "viscous"
+    label = "viscous damper"
     summary = "linear viscous damper: F = c xd"
     parameters = PARAMETERS
     in_rail_force = True

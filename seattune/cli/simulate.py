@@ -107,7 +107,10 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
             title = f"{name} vs {other} seat, {pulse.name}{who}"
         plots.plot_neck_loads(runs, title, out_dir / "upper_neck_loads.png", windows=protocol.criterion_windows)
         plots.plot_seatpan_velocity(runs, title, out_dir / "seatpan_velocity.png")
-        plots.plot_damper(ts, f"{name} seat, {pulse.name}{who}", out_dir / "damper.png")
+        from seattune.model.absorbers import get_absorber
+
+        plots.plot_damper(ts, f"{name} seat, {pulse.name}{who}", out_dir / "damper.png",
+                          absorber=get_absorber(SEATS[seat].absorber).label)
         X = sim.states(pulse, values)
         p = np.asarray(sim.parameters(values).vector())
         h = sim.options.step_s
