@@ -18,6 +18,7 @@ from seattune.errors import InputError
 from seattune.model._smooth import Switches
 from seattune.model.absorbers import ABSORBERS, get_absorber
 from seattune.model.seats import PAPER_SEATS, SEATS, seat_kind
+from seattune.model.system import ModelOptions, declared_parameters, model_parameters
 
 C = 5675.6  # N*s/m, the viscous damper's default
 
@@ -81,8 +82,6 @@ def test_viscous_seat_is_the_passive_seat_without_the_kelvin_springs(viscous, sn
 
 
 def test_viscous_coefficient_is_a_declared_parameter_with_unit_range_and_source():
-    from seattune.model.system import model_parameters
-
     (prm,) = [p for p in model_parameters("viscous") if p.name.startswith("seat.viscous.")]
     assert (prm.name, prm.unit, prm.default, prm.lower, prm.upper) == ("seat.viscous.c", "N*s/m", C, 0.0, 1e5)
     assert "seat.kelvin.c" in prm.source
@@ -95,9 +94,9 @@ def test_viscous_coefficient_is_a_declared_parameter_with_unit_range_and_source(
 
 @pytest.mark.parametrize("call", [
     lambda: seat_kind("hovercraft"),
-    lambda: __import__("seattune.model.system", fromlist=["ModelOptions"]).ModelOptions(seat="hovercraft"),
-    lambda: __import__("seattune.model.system", fromlist=["x"]).declared_parameters("hovercraft"),
-    lambda: __import__("seattune.model.system", fromlist=["x"]).model_parameters("hovercraft"),
+    lambda: ModelOptions(seat="hovercraft"),
+    lambda: declared_parameters("hovercraft"),
+    lambda: model_parameters("hovercraft"),
 ])
 def test_an_unknown_seat_is_refused_naming_the_value_and_the_registered_seats(call):
     """Before the registry checked every name, declared_parameters('hovercraft') silently gave
