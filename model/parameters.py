@@ -147,16 +147,16 @@ def read_seat_parameters(path: str | Path, seat: str, controller: str | None = N
     values = read_parameter_values(path)
     mine = model_parameters(seat, controller=controller)
     declared = {p.name for p in mine}
-    here = "passive seat" if not seat_kind(seat).controlled else f"semiactive seat with the {controller or 'paper'} controller"
+    here = f"{seat} seat" if not seat_kind(seat).controlled else f"{seat} seat with the {controller or 'paper'} controller"
     for other_seat, other_ctrl in model_variants():
         other = {p.name for p in model_parameters(other_seat, controller=other_ctrl)} - declared
         foreign = [k for k in values if k in other]
         if foreign:
-            there = "semiactive seat" if seat == "passive" else \
-                "passive seat" if other_seat == "passive" else f"{other_ctrl} controller"
+            there = f"{other_seat} seat" if other_seat != seat else f"{other_ctrl} controller"
             raise InputError(str(path), f"parameters {foreign[:5]} belong to the {there}, not the {here}")
     ParameterSet(mine, values, origin=str(path))  # validates
     return values
+
 
 _IGNORED_TABLES = {"provenance", "meta", "objectives", "criteria", "scores"}
 

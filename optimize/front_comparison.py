@@ -356,7 +356,9 @@ def _paper_designs(read: list[dict], fronts: Mapping[str, StudyFront]) -> dict[s
         for label, point in (rec.paper_designs.items() if rec is not None else ()):
             if label in rec.paper_feasibility:
                 out[label] = PaperDesign(label, point, rec.paper_feasibility[label])
-    for seat in ("passive", "semiactive"):
+    from seattune.model.seats import PAPER_SEATS
+
+    for seat in PAPER_SEATS:  # the paper's designs: its passive and semiactive seats' defaults
         definition = next((r["definition"] for r in read if r["recorded"] is None and r["definition"] is not None
                            and r["definition"].seat == seat), None)
         if definition is not None:
@@ -373,9 +375,12 @@ def _paper_designs(read: list[dict], fronts: Mapping[str, StudyFront]) -> dict[s
 def _baseline_and_candidate(fronts: Mapping[str, StudyFront]) -> tuple[str, str] | None:
     """The passive study's front is the baseline, the semiactive one the candidate; with two
     studies of other seats, the first named against the second."""
+    from seattune.model.seats import PAPER_SEATS
+
     by_seat = {s.seat: name for name, s in fronts.items()}
-    if "passive" in by_seat and "semiactive" in by_seat:
-        return by_seat["passive"], by_seat["semiactive"]
+    base, candidate = PAPER_SEATS
+    if base in by_seat and candidate in by_seat:
+        return by_seat[base], by_seat[candidate]
     if len(fronts) == 2:
         return tuple(fronts)
     return None

@@ -99,7 +99,7 @@ OCCUPANT = click.option(
 def check_controller(seat: str, controller: str | None) -> str | None:
     """``controller`` for the semiactive seat; a usage error where it is given for the passive seat."""
     if controller is not None and not seat_kind(seat).controlled:
-        raise click.BadParameter(f"{controller!r}: the passive seat has no controller; expected --seat semiactive",
+        raise click.BadParameter(f"{controller!r}: the {seat} seat has no controller; expected --seat semiactive",
                                  param_hint="--controller")
     return controller
 
