@@ -106,35 +106,54 @@ def _record_max(channels: tuple[str, ...], scale: float, *, factor: float = 1.0,
 
 @dataclass(frozen=True)
 class Definition:
-    """One criterion: its unit, the channels it reads, its smoothing scale and
-    ``compute(backend, inputs, name)``."""
+    """One criterion: its unit, the channels it reads, its smoothing scale,
+    ``compute(backend, inputs, name)`` and what it is (``description``, the text of its field in
+    :class:`~seattune.criteria.whiplash.Criteria`). The criteria's keys, the fields of that record,
+    their CSV columns and units everywhere else are derived from these definitions."""
 
     name: str
     unit: str
     channels: tuple[str, ...]
     scale: float
     compute: Callable
+    description: str
 
 
 _NDI = ("theta_oc_c1_deg", "theta_c7_t1_deg")
 _UFX, _UFZ, _UMY = "upper_neck_fx_n", "upper_neck_fz_n", "upper_neck_my_nm"
 DEFINITIONS: dict[str, Definition] = {d.name: d for d in (
-    Definition("NIC", "m^2/s^2", ("t1_ax_m_s2", "head_ax_m_s2"), 1.0, _nic),
-    Definition("Nkm", "-", (_UFX, _UMY), 0.01, _nkm),
-    Definition("vr", "m/s", ("head_vx_rel_m_s",), 0.05, _peak("head_vx_rel_m_s", 0.05)),
-    Definition("Fsh_pos", "N", (_UFX,), 5.0, _peak(_UFX, 5.0, clamp=True)),
-    Definition("Fsh_neg", "N", (_UFX,), 5.0, _peak(_UFX, 5.0, negate=True, clamp=True)),
-    Definition("Ftn", "N", (_UFZ,), 10.0, _peak(_UFZ, 10.0, clamp=True)),
-    Definition("MyU", "N*m", (_UMY,), 0.5, _peak(_UMY, 0.5, abs_scale=0.5)),
-    Definition("FshL", "N", ("lower_neck_fx_n",), 5.0, _peak("lower_neck_fx_n", 5.0, abs_scale=5.0)),
-    Definition("MyL", "N*m", ("lower_neck_my_nm",), 0.5, _peak("lower_neck_my_nm", 0.5, abs_scale=0.5)),
-    Definition("T1a", "g", ("t1_ax_m_s2",), 0.2, _peak("t1_ax_m_s2", 0.2, abs_scale=2.0, per=G)),
-    Definition("HrCt", "ms", ("hr_force_n",), 1.0, lambda b, s, name: s.hrct_ms),
-    Definition("NDI_neg", "deg", _NDI, 0.2, _record_max(_NDI, 0.2, factor=-1.0, clamp=True)),
-    Definition("NDI_pos", "deg", _NDI, 0.2, _record_max(_NDI, 0.2, clamp=True)),
-    Definition("xsp_max_cm", "cm", ("seatpan_x_m",), 0.1, _record_max(("seatpan_x_m",), 0.1, factor=100.0)),
-    Definition("xsb_max_cm", "cm", ("seatback_top_x_m",), 0.1, _record_max(("seatback_top_x_m",), 0.1, factor=100.0)),
-    Definition("seatback_rot_max_deg", "deg", ("seatback_rot_deg",), 0.2, _record_max(("seatback_rot_deg",), 0.2)),
+    Definition("NIC", "m^2/s^2", ("t1_ax_m_s2", "head_ax_m_s2"), 1.0, _nic,
+               "max of 0.2*a_rel + v_rel^2"),
+    Definition("Nkm", "-", (_UFX, _UMY), 0.01, _nkm,
+               "max over time and the four shear/moment quadrants"),
+    Definition("vr", "m/s", ("head_vx_rel_m_s",), 0.05, _peak("head_vx_rel_m_s", 0.05),
+               "the rebound peak of the head's forward velocity relative to the sled"),
+    Definition("Fsh_pos", "N", (_UFX,), 5.0, _peak(_UFX, 5.0, clamp=True),
+               "largest positive upper-neck shear (>= 0)"),
+    Definition("Fsh_neg", "N", (_UFX,), 5.0, _peak(_UFX, 5.0, negate=True, clamp=True),
+               "magnitude of the largest negative upper-neck shear (>= 0)"),
+    Definition("Ftn", "N", (_UFZ,), 10.0, _peak(_UFZ, 10.0, clamp=True),
+               "largest upper-neck tension (>= 0)"),
+    Definition("MyU", "N*m", (_UMY,), 0.5, _peak(_UMY, 0.5, abs_scale=0.5),
+               "largest |upper-neck moment|"),
+    Definition("FshL", "N", ("lower_neck_fx_n",), 5.0, _peak("lower_neck_fx_n", 5.0, abs_scale=5.0),
+               "largest |lower-neck shear|"),
+    Definition("MyL", "N*m", ("lower_neck_my_nm",), 0.5, _peak("lower_neck_my_nm", 0.5, abs_scale=0.5),
+               "largest |lower-neck moment|"),
+    Definition("T1a", "g", ("t1_ax_m_s2",), 0.2, _peak("t1_ax_m_s2", 0.2, abs_scale=2.0, per=G),
+               "largest |T1 x-acceleration|"),
+    Definition("HrCt", "ms", ("hr_force_n",), 1.0, lambda b, s, name: s.hrct_ms,
+               "time from T0 to first head-restraint contact (``inf`` when there is no contact in the record)"),
+    Definition("NDI_neg", "deg", _NDI, 0.2, _record_max(_NDI, 0.2, factor=-1.0, clamp=True),
+               "protraction: magnitude of the most negative NDI = theta_OC/C1 + theta_C7/T1 (>= 0)"),
+    Definition("NDI_pos", "deg", _NDI, 0.2, _record_max(_NDI, 0.2, clamp=True),
+               "retraction: largest NDI = theta_OC/C1 + theta_C7/T1 (>= 0)"),
+    Definition("xsp_max_cm", "cm", ("seatpan_x_m",), 0.1, _record_max(("seatpan_x_m",), 0.1, factor=100.0),
+               "largest rearward seat-pan displacement"),
+    Definition("xsb_max_cm", "cm", ("seatback_top_x_m",), 0.1, _record_max(("seatback_top_x_m",), 0.1, factor=100.0),
+               "largest rearward seatback-top displacement"),
+    Definition("seatback_rot_max_deg", "deg", ("seatback_rot_deg",), 0.2, _record_max(("seatback_rot_deg",), 0.2),
+               "largest rearward seatback rotation"),
 )}
 """Every criterion, in the order of :data:`seattune.criteria.whiplash.CRITERIA_KEYS`. NIC, Nkm,
 the neck loads, T1a and vr are taken over their evaluation windows; NDI and the seat over the

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, make_dataclass
 from typing import Mapping
 
 import numpy as np
@@ -38,7 +38,7 @@ from seattune.criteria import definitions as D
 from seattune.criteria.backend import EXACT
 from seattune.criteria.definitions import G  # noqa: F401 (re-exported: T1a in g)
 from seattune.criteria.filters import cfc_filter
-from seattune.criteria.schema import TimeSeries
+from seattune.criteria.schema import REQUIRED_CHANNELS, TimeSeries
 from seattune.errors import InputError
 
 CONTACT_THRESHOLD_N = 1.0
@@ -72,10 +72,8 @@ def chosen_windows(choice: str, windows: Mapping[str, str] | None = None) -> dic
         raise InputError("--windows", f"{choice!r}: expected one of {', '.join(WINDOW_CHOICES)}")
     return out
 
-CRITERIA_KEYS: tuple[str, ...] = (
-    "NIC", "Nkm", "vr", "Fsh_pos", "Fsh_neg", "Ftn", "MyU", "FshL", "MyL", "T1a", "HrCt",
-    "NDI_neg", "NDI_pos", "xsp_max_cm", "xsb_max_cm", "seatback_rot_max_deg",
-)
+CRITERIA_KEYS: tuple[str, ...] = tuple(D.DEFINITIONS)
+"""Every criterion's key, in the order of :data:`~seattune.criteria.definitions.DEFINITIONS`."""
 
 _UNIT_SUFFIX = {"m^2/s^2": "m2_s2", "m/s": "m_s", "N": "n", "N*m": "nm", "g": "g", "ms": "ms", "deg": "deg",
                 "cm": "cm", "-": ""}
@@ -105,46 +103,29 @@ def criteria_from_row(row: Mapping[str, str]) -> dict[str, float | None]:
     return out
 
 
-@dataclass(frozen=True)
-class Criteria:
-    """Whiplash criteria of one time series, in the units of the paper's Table 5.
+def _optional(d: D.Definition) -> bool:
+    """Whether criterion ``d`` may be ``None``: it reads a channel a time series need not carry."""
+    return not set(d.channels) <= set(REQUIRED_CHANNELS)
 
-    Each windowed criterion is the maximum over its evaluation window (module docstring).
-    NIC: max of 0.2*a_rel + v_rel^2 (m^2/s^2). Nkm: max over time and the four shear/moment
-      quadrants (-). vr: the rebound peak of the head's forward velocity relative to the sled (m/s).
-    Fsh_pos: largest positive upper-neck shear; Fsh_neg: magnitude of the largest negative
-      one (N, both >= 0). Ftn: largest upper-neck tension (N, >= 0). MyU, MyL: largest |moment|
-      at the upper and lower neck (N*m). FshL: largest |lower-neck shear| (N).
-    T1a: largest |T1 x-acceleration| (g). HrCt: time from T0 to first head-restraint contact
-      (ms; ``inf`` when there is no contact in the record).
-    NDI_pos, NDI_neg: largest retraction (positive) and protraction (magnitude of the most
-      negative) value of NDI = theta_OC/C1 + theta_C7/T1 (degrees, >= 0).
-    xsp_max_cm, xsb_max_cm: largest rearward seat-pan and seatback-top displacements (cm);
-      seatback_rot_max_deg: largest rearward seatback rotation (degrees).
-    A criterion whose optional channel is absent from the time series is ``None``.
-    """
 
-    NIC: float
-    Nkm: float
-    vr: float
-    Fsh_pos: float
-    Fsh_neg: float
-    Ftn: float
-    MyU: float
-    FshL: float
-    MyL: float
-    T1a: float
-    HrCt: float
-    NDI_neg: float | None
-    NDI_pos: float | None
-    xsp_max_cm: float | None
-    xsb_max_cm: float | None
-    seatback_rot_max_deg: float | None
+def _as_dict(self) -> dict[str, float | None]:
+    """The criteria as a dict with exactly :data:`CRITERIA_KEYS`, in that order."""
+    d = asdict(self)
+    return {k: d[k] for k in CRITERIA_KEYS}
 
-    def as_dict(self) -> dict[str, float | None]:
-        """The criteria as a dict with exactly :data:`CRITERIA_KEYS`, in that order."""
-        d = asdict(self)
-        return {k: d[k] for k in CRITERIA_KEYS}
+
+Criteria = make_dataclass(
+    "Criteria", [(d.name, float | None if _optional(d) else float) for d in D.DEFINITIONS.values()],
+    namespace={"as_dict": _as_dict, "__module__": __name__}, frozen=True)
+Criteria.__doc__ = "\n".join([
+    "Whiplash criteria of one time series, in the units of the paper's Table 5: one field per",
+    "criterion of :data:`~seattune.criteria.definitions.DEFINITIONS` (built from it), in its order.",
+    "",
+    "Each windowed criterion is the maximum over its evaluation window (module docstring).",
+    "A criterion whose optional channel is absent from the time series is ``None``.",
+    "",
+    *(f"{d.name} ({d.unit}): {d.description}." for d in D.DEFINITIONS.values()),
+])
 
 
 def contact_window(time_s: np.ndarray, hr_force_n: np.ndarray,
@@ -218,16 +199,6 @@ def t0_index(time_s: np.ndarray) -> int:
     t = np.asarray(time_s, dtype=float)
     dt = (t[-1] - t[0]) / (t.size - 1)
     return int(np.flatnonzero(t >= -1e-6 * dt)[0])
-
-
-def nic_series(a_t1: np.ndarray, a_head: np.ndarray, dt: float, i0: int = 0) -> np.ndarray:
-    """NIC(t) = 0.2*a_rel + v_rel^2 (m^2/s^2) from sample ``i0`` (T0) on.
-
-    a_rel = a_T1 - a_head (m/s^2, x forward); v_rel = trapezoidal integral of a_rel from
-    v_rel(T0) = 0. Returns an array for samples ``i0:``.
-    """
-    a_rel = np.asarray(a_t1, dtype=float)[i0:] - np.asarray(a_head, dtype=float)[i0:]
-    return 0.2 * a_rel + EXACT.cumtrapz(a_rel, dt) ** 2
 
 
 def nkm_quadrants(fx_n: np.ndarray, my_nm: np.ndarray) -> dict[str, float]:

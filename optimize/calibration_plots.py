@@ -13,12 +13,12 @@ from typing import Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-#: Units of the criteria keys (``docs/criteria.md``, section 3; the paper's Table 5).
-CRITERION_UNITS: Mapping[str, str] = {
-    "NIC": "m²/s²", "Nkm": "-", "vr": "m/s", "Fsh_pos": "N", "Fsh_neg": "N", "Ftn": "N",
-    "MyU": "N·m", "FshL": "N", "MyL": "N·m", "T1a": "g", "HrCt": "ms", "NDI_neg": "deg",
-    "NDI_pos": "deg", "xsp_max_cm": "cm", "xsb_max_cm": "cm", "seatback_rot_max_deg": "deg",
-}
+from seattune.criteria.definitions import DEFINITIONS
+
+_TYPESET = {"m^2/s^2": "m²/s²", "N*m": "N·m"}
+#: Units of the criteria keys as the figure prints them, from their definitions
+#: (:data:`seattune.criteria.definitions.DEFINITIONS`; the paper's Table 5).
+CRITERION_UNITS: Mapping[str, str] = {k: _TYPESET.get(d.unit, d.unit) for k, d in DEFINITIONS.items()}
 
 
 def plot_model_vs_paper(pulses: Sequence[str], model: Mapping[str, Sequence[float]],

@@ -25,7 +25,7 @@ import numpy as np
 
 from seattune.optimize.smooth_objective import (_smooth_criteria, _smooth_margin, _smooth_model, _smooth_score,
                                                 compiled_steps)
-from seattune.scoring.euroncap import load_protocol
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL, load_protocol
 from seattune.simulation.batch import evaluate_pulses
 from seattune.simulation.integrator import build_trajectory
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
@@ -82,7 +82,7 @@ def _exact_quantities(evs, problem_weights, protocol):
     return out
 
 
-def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = None, protocol: str = "kaya2024",
+def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = None, protocol: str = DEFAULT_PROTOCOL,
                   eps: float = SENSITIVITY_EPS, jit: bool = True, check_exact: bool = True,
                   n_jobs: int = 1, check_parameters=None) -> list[Row]:
     """Rows for every (quantity, pulse) and every model parameter (module docstring);

@@ -122,6 +122,7 @@ from typing import Any, Mapping
 from seattune import _input
 from seattune.errors import InputError
 from seattune.model.seats import SEATS
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 from seattune.optimize.space import DesignVariable, parse_design_variables
 
 log = logging.getLogger(__name__)
@@ -149,7 +150,7 @@ _ROBUSTNESS_DIRECTION = {("score", "worst"): "maximize", ("score", "spread"): "m
 WEIGHTINGS = ("uniform", "delta_v_frequency")
 MARGINS = ("hpl", "capping")
 DEFAULT_MARGIN_WEIGHT = 0.1
-DEFAULT_PROTOCOL_NAME = "kaya2024"
+DEFAULT_PROTOCOL_NAME = DEFAULT_PROTOCOL
 DEFAULT_DURATION_S = 0.4
 """The simulated record per pulse (s): seattune.simulation.simulator.SimulationOptions.duration_s."""
 AGGREGATES = ("worst", "mean")

@@ -6,11 +6,11 @@
     plots     Figure 8-style box plots of criteria as % of their capping limits
 """
 
-from seattune.scoring.euroncap import (CriterionLimits, Deduction, JointCap, LimitSet, Protocol, Score,
+from seattune.scoring.euroncap import (DEFAULT_PROTOCOL, CriterionLimits, Deduction, JointCap, LimitSet, Protocol, Score,
                                        assign_limit_set, available_protocols, load_limits,
                                        load_protocol, percent_of_capping, score)
 
 __all__ = [
-    "CriterionLimits", "Deduction", "JointCap", "LimitSet", "Protocol", "Score", "assign_limit_set",
+    "DEFAULT_PROTOCOL", "CriterionLimits", "Deduction", "JointCap", "LimitSet", "Protocol", "Score", "assign_limit_set",
     "available_protocols", "load_limits", "load_protocol", "percent_of_capping", "score",
 ]

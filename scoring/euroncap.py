@@ -29,6 +29,10 @@ from seattune.criteria.backend import EXACT
 from seattune.errors import InputError
 from seattune.scoring import rules
 
+DEFAULT_PROTOCOL = "kaya2024"
+"""The protocol every command, study and function scores against unless told otherwise (the
+paper's Table 5, ``scoring/limits/kaya2024.toml``): the one place its name is spelled."""
+
 _CRITERION_KEYS = {"unit", "hpl", "lpl", "cl", "points"}
 _DEDUCTION_KEYS = {"criterion", "above", "points", "unit", "description"}
 _JOINT_KEYS = {"criteria", "limits", "description"}
@@ -319,10 +323,6 @@ def assign_limit_set(pulse: str, delta_v_kmh: float, protocol: Protocol,
 
 # ---------------------------------------------------------------------------------------------
 # Scoring
-
-
-def _value(criteria: Mapping[str, Any], name: str) -> float:
-    return rules.value(EXACT, criteria, name)
 
 
 def sliding_points(value: float, lim: CriterionLimits) -> float:

@@ -22,12 +22,11 @@ import numpy as np
 
 from seattune.criteria.whiplash import compute_criteria
 from seattune.pulses.library import pulse_metrics
-from seattune.scoring.euroncap import Protocol, assign_limit_set, load_protocol, percent_of_capping, score
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL, Protocol, assign_limit_set, load_protocol, percent_of_capping, score
 from seattune.simulation.simulator import SimulationError, SimulationOptions, Simulator
 
 log = logging.getLogger(__name__)
 
-DEFAULT_PROTOCOL = "kaya2024"
 
 _SIMULATORS: dict[tuple, Simulator] = {}
 _BUILDING = threading.Lock()  # a Dask worker with several threads builds each simulator once

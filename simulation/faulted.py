@@ -26,7 +26,7 @@ from seattune.model.controllers import SENSED
 from seattune.model.seats import seat_kind
 from seattune.model.system import ModelOptions, SeatModel, _Builder
 from seattune.pulses.library import pulse_metrics
-from seattune.scoring.euroncap import assign_limit_set, load_protocol, percent_of_capping, score
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL, assign_limit_set, load_protocol, percent_of_capping, score
 from seattune.simulation import _cache
 from seattune.simulation.batch import PulseEvaluation, simulator as plain_simulator
 from seattune.simulation.integrator import N_INPUTS, ROW, build_output_step
@@ -180,7 +180,7 @@ def run_scenario(seat: str, params, pulse, scenario: F.Scenario, *, controller: 
     return fault_simulator(controller, opts).run_scenario(pulse, params, scenario)
 
 
-def evaluate_scenario_pulse(seat, params, pulse, scenario, *, protocol="kaya2024", controller=None,
+def evaluate_scenario_pulse(seat, params, pulse, scenario, *, protocol=DEFAULT_PROTOCOL, controller=None,
                             options=None) -> PulseEvaluation:
     """Criteria and score of ``pulse`` under ``scenario`` (as ``batch.evaluate_pulse``)."""
     protocol = load_protocol(protocol) if isinstance(protocol, str) else protocol
@@ -204,7 +204,7 @@ def _chunk(seat, params, pulses, scenarios, protocol, controller, options=None):
             for sc in scenarios for p in pulses]
 
 
-def evaluate_scenarios(seat, params, pulses, scenarios, *, protocol="kaya2024", controller=None,
+def evaluate_scenarios(seat, params, pulses, scenarios, *, protocol=DEFAULT_PROTOCOL, controller=None,
                        n_jobs: int = 1, options: SimulationOptions | None = None) -> dict[str, list[PulseEvaluation]]:
     """scenario name -> one PulseEvaluation per pulse (in the order given); ``options``: the
     simulation options each scenario starts from (None: the defaults)."""

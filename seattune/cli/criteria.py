@@ -18,13 +18,14 @@ from seattune.criteria.schema import TimeSeries
 from seattune.criteria.whiplash import CONTACT_THRESHOLD_N, WINDOW_CHOICES, chosen_windows
 from seattune.errors import InputError
 from seattune.scoring import load_protocol, percent_of_capping, score
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
 
 @click.command("criteria")
 @click.argument("timeseries", type=click.Path())
 @click.option("--limits", "limit_set", default=None, metavar="SET",
               help="Limit set to score against (kaya2024: medium = SN16, high = TR24).")
-@click.option("--protocol", default="kaya2024", show_default=True, metavar="NAME_OR_TOML",
+@click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True, metavar="NAME_OR_TOML",
               help="Packaged protocol name or path to a protocol TOML file.")
 @click.option("--contact-threshold", default=CONTACT_THRESHOLD_N, show_default=True, type=NON_NEGATIVE,
               help="Head-restraint contact while hr_force_n exceeds this (N).")

@@ -8,6 +8,7 @@ import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, check_controller, check_output_file, read_params
 from seattune.model.seats import SEATS
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
 
 def parse_variants(spec: str) -> list[tuple[str, str | None]]:
@@ -56,7 +57,7 @@ def variant_label(seat: str, controller: str | None) -> str:
 @click.option("--variants", default=None,
               help="With --compare: the pairs, e.g. passive,semiactive:paper,semiactive:onoff,semiactive:skyhook.")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Worker processes.")
-@click.option("--protocol", default="kaya2024", show_default=True,
+@click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True,
               help="Scoring protocol: kaya2024 (the paper's Table 5), euroncap2026, or a protocol TOML file.")
 @click.option("--faults", "fault_file", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Fault set (studies/faults/*.toml): one row per (pulse, scenario); with --compare a box plot "

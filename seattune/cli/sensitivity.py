@@ -9,6 +9,7 @@ import click
 
 from seattune.cli._common import CONTROLLER, PARAMS, check_controller, read_params
 from seattune.model.seats import seat_kind
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
 
 @click.command()
@@ -17,7 +18,7 @@ from seattune.model.seats import seat_kind
 @PARAMS
 @click.option("--pulses", "pulse_spec", default="SN16,TR24", show_default=True,
               help="Pulse set (names, numbers, 'all', a CSV or folder); the objective weighs them uniformly.")
-@click.option("--protocol", default="kaya2024", show_default=True, help="Scoring protocol (name or TOML file).")
+@click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True, help="Scoring protocol (name or TOML file).")
 @click.option("--no-exact-check", is_flag=True, help="Skip the exact central differences (2 x 2 runs per parameter).")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes for the exact checks.")

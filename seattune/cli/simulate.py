@@ -10,6 +10,7 @@ import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, SEAT, FiniteFloat, check_controller, read_params
 from seattune.model.seats import SEATS
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ def _check_step(step_s: float) -> float:
 @click.option("--compare", is_flag=True,
               help="Also simulate the other seat on the same pulse (its defaults; the --params keys it "
                    "has apply too) and overlay it on the neck-load and seat-pan velocity figures.")
-@click.option("--protocol", default="kaya2024", show_default=True,
+@click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True,
               help="Scoring protocol: kaya2024 (the paper's Table 5), euroncap2026, or a protocol TOML file.")
 @click.option("--windows", "windows_choice", type=click.Choice(("protocol", "record")), default="protocol",
               show_default=True, help="Criterion windows of criteria.json: the protocol's, or 'record' (neck "
