@@ -15,6 +15,7 @@ times in a run as it has workers; the run then ends as any other.
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import logging
 import multiprocessing as mp
@@ -26,8 +27,11 @@ from pathlib import Path
 
 import optuna
 
+from seattune import _secrets
 from seattune.errors import Fault
 from seattune.optimize import _signals
+from seattune.optimize._storage import open_storage, workers_lock
+from seattune.optimize.study import load_study
 
 log = logging.getLogger(__name__)
 
@@ -36,19 +40,15 @@ STOP_WAIT_S = 60.0  # how long stopping workers may take to record their trials 
 EXIT_ERROR = 3
 
 
-def _worker(study_file: str, study_text: str, seed: int, storage_url: str, total, timeout_s, heartbeat: tuple,
+def _worker(work, study_file: str, study_text: str, seed: int, storage_url: str, total, timeout_s, heartbeat: tuple,
             verbosity: int | None, log_level: int, parent: int, errors) -> None:
-    """A spawned worker process (its definition is the parent's text, whatever the file holds now,
-    and the parent's seed, which ``tune --seed`` may have set instead of the file's)."""
+    """A spawned worker process running ``work`` (the run's trial loop,
+    :func:`seattune.optimize._runner._work`, passed in so that this module need not import the
+    run's; its definition is the parent's text, whatever the file holds now, and the parent's
+    seed, which ``tune --seed`` may have set instead of the file's)."""
     _signals.die_with_parent(parent)
     if os.getppid() != parent:  # the command died before the request took effect
         sys.exit(_exit_code(signal.SIGTERM))
-    from seattune import _secrets
-    import dataclasses
-
-    from seattune.optimize._runner import _work, workers_lock
-    from seattune.optimize.study import load_study
-
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     logging.captureWarnings(True)
     _secrets.install_log_filter()
@@ -61,7 +61,7 @@ def _worker(study_file: str, study_text: str, seed: int, storage_url: str, total
                 lock = open(workers_lock(storage_url.removeprefix("sqlite:///")), "a+b")
                 fcntl.flock(lock, fcntl.LOCK_SH)
             study = dataclasses.replace(load_study(study_file, text=study_text), seed=seed)
-            _work(study, storage_url, total, timeout_s, heartbeat, progress=False)
+            work(study, storage_url, total, timeout_s, heartbeat, progress=False)
     except _signals.Interrupted as exc:
         sys.exit(_exit_code(exc.signum))
     except Exception as exc:  # reported by the command as one line; the worker's trial stays for the next run
@@ -77,11 +77,12 @@ def _exit_code(signum: int) -> int:
     return 128 + int(signum)
 
 
-def run_processes(study, storage_url: str, total, timeout_s, heartbeat: tuple, n_jobs: int, bar) -> None:
-    """Run ``n_jobs`` worker processes to the end of the budget (or a stop signal, or a failure)."""
+def run_processes(work, study, storage_url: str, total, timeout_s, heartbeat: tuple, n_jobs: int, bar) -> None:
+    """Run ``n_jobs`` worker processes of ``work`` (a module-level function: the spawned process
+    imports it by name) to the end of the budget (or a stop signal, or a failure)."""
     ctx = mp.get_context("spawn")
     errors = ctx.SimpleQueue()
-    args = (str(study.path), study.stored, study.seed, storage_url, total, timeout_s, heartbeat, optuna.logging.get_verbosity(),
+    args = (work, str(study.path), study.stored, study.seed, storage_url, total, timeout_s, heartbeat, optuna.logging.get_verbosity(),
             logging.getLogger().getEffectiveLevel(), os.getpid(), errors)
     procs = [ctx.Process(target=_worker, args=args) for _ in range(n_jobs)]
     for p in procs:
@@ -116,8 +117,6 @@ def _watch(procs, bar, study, storage_url: str, restart=None, replaced=None, res
     killed by a signal (it could record nothing: SIGKILL, the OOM killer) is noticed at the next
     poll: its trial is marked FAIL with the reason, and a new worker takes its place (at most
     ``restarts`` times in a run; after that the others go on, as the warning says)."""
-    from seattune.optimize._runner import open_storage
-
     ostudy, handled, replaced = None, [], replaced if replaced is not None else []
     while any(p.is_alive() for p in procs):
         if _signals.requested() is not None:
@@ -160,8 +159,6 @@ def _fail_trials_of(proc, study, storage_url: str) -> list[int]:
     import socket
 
     from optuna.trial import TrialState
-
-    from seattune.optimize._runner import open_storage
 
     reason = f"worker process {proc.pid} was killed by {_signal_name(-proc.exitcode)} while running this trial"
     tag = f"{socket.gethostname()}:{proc.pid}/"

@@ -16,6 +16,7 @@ import numpy as np
 import optuna
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
 
+from seattune.errors import InputError
 from seattune.optimize._loop import heartbeat_interval
 from seattune.optimize import _definition
 from seattune.optimize._records import compact_pulses
@@ -208,10 +209,11 @@ def prepare(study: StudyDefinition, storage_url: str, hybrid: bool, allow_change
     (optuna study, start design, what the start is)."""
     other = [f"{v.name} ({v.kind})" for v in study.variables if v.kind != "float"]
     if other:
-        raise ValueError(f"parameters: gradient-based tuning needs continuous (float) design variables, not "
-                         f"{', '.join(other)}")
+        raise InputError(f"{study.path}: parameters", f"{', '.join(other)}: gradient-based tuning needs "
+                                                      "continuous (float) design variables")
     if len(study.objectives) != 1:
-        raise ValueError(f"gradient-based tuning needs one objective, the study has {len(study.objectives)}")
+        raise InputError(f"{study.path}: objectives", f"{len(study.objectives)} objectives: gradient-based "
+                                                     "tuning needs one")
     storage = open_storage(storage_url)
     ostudy = create_or_load(study, storage)
     _definition.record(ostudy, study, allow_changed=allow_changed)
@@ -245,7 +247,8 @@ class UnitBox:
 
     def __init__(self, study: StudyDefinition):
         if any(v.kind != "float" for v in study.variables):
-            raise ValueError("gradient-based tuning needs continuous (float) design variables")
+            raise InputError(f"{study.path}: parameters", "gradient-based tuning needs continuous (float) design "
+                                                          "variables")
         self.variables = study.variables
         self.lo = np.array([v.internal_bounds[0] for v in study.variables])
         self.span = np.array([v.internal_bounds[1] - v.internal_bounds[0] for v in study.variables])

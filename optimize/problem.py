@@ -5,6 +5,8 @@ What is evaluated is kept apart from how (serial, processes, a cluster: ``optimi
 of the design variables that simulates every pulse of the set and returns an
 :class:`Evaluation`: the objective values (in the study's order), the constraint values
 (feasible when all are <= 0, Optuna's convention) and the per-pulse criteria and scores.
+Each objective kind and constraint below is defined once, in :mod:`seattune.optimize.objectives`
+(this module and the smooth objective of the gradient path both evaluate those definitions).
 
 Objectives (pulse weights w_i normalised to sum 1; points of the study's protocol, ``[scoring]``):
 
@@ -47,6 +49,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from seattune.optimize.objectives import OBJECTIVES, ExactOps, LazyTerms, active_constraints, packaging_key
 from seattune.optimize.space import model_values
 from seattune.optimize.study import Constraints, StudyDefinition
 from seattune.pulses.io import resolve_pulses
@@ -62,16 +65,12 @@ ROTATION = "seatback_rot_max_deg"
 
 def constraint_names(c: Constraints) -> list[str]:
     """Names of a study's constraints, in the order of :attr:`Evaluation.constraints`."""
-    return [name for name, on in (("seatpan_stroke_cm", c.max_seatpan_stroke_cm is not None),
-                                  ("seatback_rotation_deg", c.max_seatback_rotation_deg is not None),
-                                  ("capped_pulses", c.no_capping)) if on]
+    return [k.name for k, _ in active_constraints(c)]
 
 
 def constraint_limits(c: Constraints) -> list[float]:
     """The limit of each constraint (the value c of a constraint is measured - limit)."""
-    return [lim for lim, on in ((c.max_seatpan_stroke_cm, c.max_seatpan_stroke_cm is not None),
-                                (c.max_seatback_rotation_deg, c.max_seatback_rotation_deg is not None),
-                                (0.0, c.no_capping)) if on]
+    return [lim for _, lim in active_constraints(c)]
 
 
 def rotation_sets(protocol) -> set[str]:
@@ -250,22 +249,20 @@ class TuningProblem:
         return {"weighted_score": self.weighted_score(ev.pulses),
                 "violations": violations(self.study.constraints, ev.constraints)}
 
+    def _terms(self, o, evs) -> LazyTerms:
+        """The per-pulse terms of :mod:`seattune.optimize.objectives` for objective ``o``."""
+        return LazyTerms({
+            "points": lambda: [ev.score["points"] for ev in evs],
+            "margin": lambda: [self.margin(o, ev) for ev in evs],
+            "capping": lambda: [self._capping(o, ev) for ev in evs],
+            "packaging": lambda: [ev.criteria[packaging_key(o)] for ev in evs],
+            "xsp": lambda: [ev.criteria["xsp_max_cm"] for ev in evs],
+            "rotation": lambda: [ev.criteria[ROTATION] for ev in evs if ev.limits in self.rotation_sets],
+            "capped": lambda: [ev.score["capped"] for ev in evs],
+        })
+
     def _objective(self, o, evs) -> float:
-        w = self.weights
-        if o.kind == "score":
-            return self.weighted_score(evs)
-        if o.kind == "score_margin":
-            return self.weighted_score(evs) + o.margin_weight * float(np.dot(w, [self.margin(o, ev) for ev in evs]))
-        if o.kind == "capping_percent":
-            return float(np.dot(w, [self._capping(o, ev) for ev in evs]))
-        if o.kind == "packaging":
-            key = "xsp_max_cm" if o.quantity == "seatpan" else "xsb_max_cm"
-            return max(ev.criteria[key] for ev in evs)
-        per = np.array([ev.score["points"] if o.of == "score" else self._capping(o, ev) for ev in evs])
-        if o.measure == "worst":
-            return float(per.min() if o.of == "score" else per.max())
-        mean = float(np.dot(w, per))
-        return float(np.sqrt(np.dot(w, (per - mean) ** 2)))
+        return OBJECTIVES[o.kind].value(ExactOps(self.weights), o, self._terms(o, evs))
 
     @property
     def constraint_names(self) -> list[str]:
@@ -277,13 +274,5 @@ class TuningProblem:
         return constraint_names(study.constraints)
 
     def _constraints(self, evs) -> tuple[float, ...]:
-        c = self.study.constraints
-        out = []
-        if c.max_seatpan_stroke_cm is not None:
-            out.append(max(ev.criteria["xsp_max_cm"] for ev in evs) - c.max_seatpan_stroke_cm)
-        if c.max_seatback_rotation_deg is not None:
-            high = [ev.criteria[ROTATION] for ev in evs if ev.limits in self.rotation_sets]
-            out.append((max(high) - c.max_seatback_rotation_deg) if high else -1.0)
-        if c.no_capping:
-            out.append(float(sum(1 for ev in evs if ev.score["capped"])) - 0.5)
-        return tuple(float(x) for x in out)
+        ops, terms = ExactOps(self.weights), self._terms(None, evs)
+        return tuple(float(k.value(ops, terms, lim)) for k, lim in active_constraints(self.study.constraints))

@@ -27,6 +27,8 @@ from seattune.criteria import definitions as D
 from seattune.criteria.backend import Smooth
 from seattune.criteria.filters import cfc_filter
 from seattune.criteria.whiplash import criterion_windows, window_inputs
+from seattune.errors import InputError
+from seattune.optimize.objectives import OBJECTIVES, active_constraints, packaging_key
 from seattune.optimize.problem import TuningProblem
 from seattune.scoring import rules
 from seattune.simulation.integrator import build_output_step, build_trajectory
@@ -113,10 +115,12 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     pulses' simulations run in ``threads`` threads (default: :func:`pulse_threads`)."""
     study = problem.study
     if len(study.objectives) != 1:
-        raise ValueError("gradient-based tuning takes one objective (use black-box methods for fronts)")
+        raise InputError(f"{study.path}: objectives", f"{len(study.objectives)} objectives: gradient-based tuning "
+                                                     "takes one (use black-box methods for fronts)")
     objective = study.objectives[0]
-    if objective.kind not in ("score", "score_margin", "capping_percent", "packaging"):
-        raise ValueError(f"objective {objective.kind!r} has no smooth form (robustness): use a black-box method")
+    if not OBJECTIVES[objective.kind].smooth:
+        raise InputError(f"{study.path}: objectives[0].kind", f"{objective.kind!r} has no smooth form (robustness): "
+                                                            "use a black-box method")
     options = options or getattr(problem, "options", None) or SimulationOptions()  # [study] duration_s
     sim_exact = Simulator.for_seat(study.seat, options=options, controller=study.controller)
     model = _smooth_model(study.seat, study.controller)
@@ -177,30 +181,39 @@ def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, desi
         if objective.kind == "score_margin":
             margins.append(cap_factor * _smooth_margin(crit, lim, eps, objective.margin))
         xsp.append(crit["xsp_max_cm"])
-        packaging.append(crit["xsp_max_cm" if objective.quantity == "seatpan" else "xsb_max_cm"])
+        packaging.append(crit[packaging_key(objective)])
         if ev.limits in problem.rotation_sets:
             rot_high.append(crit["seatback_rot_max_deg"])
-    w = ca.DM(problem.weights)
-    if objective.kind == "score":
-        J = ca.dot(w, ca.vertcat(*scores))
-    elif objective.kind == "score_margin":
-        J = ca.dot(w, ca.vertcat(*scores)) + objective.margin_weight * ca.dot(w, ca.vertcat(*margins))
-    elif objective.kind == "capping_percent":
-        J = ca.dot(w, ca.vertcat(*capping))
-    else:
-        J = b.max(ca.horzcat(*packaging), 0.1)
+    ops = _SmoothOps(ca.DM(problem.weights), b)
+    terms = {"points": scores, "margin": margins, "capping": capping, "packaging": packaging, "xsp": xsp,
+             "rotation": rot_high, "capped": capped}
+    J = OBJECTIVES[objective.kind].value(ops, objective, terms)
     if objective.direction == "maximize":
         J = -J  # the optimizers minimise
-    c = study.constraints
-    g = []
-    if c.max_seatpan_stroke_cm is not None:
-        g.append(b.max(ca.horzcat(*xsp), 0.1) - c.max_seatpan_stroke_cm)
-    if c.max_seatback_rotation_deg is not None and rot_high:
-        g.append(b.max(ca.horzcat(*rot_high), 0.2) - c.max_seatback_rotation_deg)
-    if c.no_capping:
-        g.append(ca.sum1(ca.vertcat(*capped)) - 0.5)
+    g = [k.value(ops, terms, lim) for k, lim in active_constraints(study.constraints)]
+    g = [x for x in g if x is not None]  # a constraint no pulse is subject to is left out
     G = ca.vertcat(*g) if g else ca.MX.zeros(0)
     return J, G
+
+
+class _SmoothOps:
+    """The reductions of :mod:`seattune.optimize.objectives` on CasADi expressions: weighted sums
+    with the pulse weights ``w`` (a DM), maxima by ``b``'s log-sum-exp."""
+
+    none_applies = None
+
+    def __init__(self, w, b):
+        self.w, self.b = w, b
+
+    def weighted(self, xs):
+        return ca.dot(self.w, ca.vertcat(*xs))
+
+    def largest(self, xs, scale):
+        return self.b.max(ca.horzcat(*xs), scale)
+
+    @staticmethod
+    def count(xs):
+        return ca.sum1(ca.vertcat(*xs))
 
 
 def _jit_with_reverse(step: ca.Function) -> ca.Function:

@@ -123,6 +123,7 @@ from seattune import _input
 from seattune.errors import InputError
 from seattune.model.seats import SEATS
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL
+from seattune.optimize.objectives import OBJECTIVES
 from seattune.optimize.space import DesignVariable, parse_design_variables
 
 log = logging.getLogger(__name__)
@@ -143,8 +144,7 @@ _OPTION_MIN = {"n_startup_trials": 0, "n_ei_candidates": 1, "population_size": 2
                "crossover_prob": 0.0, "swapping_prob": 0.0}
 _OPTION_CHOICES = {"restart_strategy": ("ipop", "bipop"), "qmc_type": ("sobol", "halton")}
 _OPTION_MAX = {"mutation_prob": 1.0, "crossover_prob": 1.0, "swapping_prob": 1.0}
-OBJECTIVE_KINDS = {"score_margin": "maximize", "score": "maximize", "capping_percent": "minimize", "packaging": "minimize",
-                   "robustness": "minimize"}
+OBJECTIVE_KINDS = {name: kind.direction for name, kind in OBJECTIVES.items()}  # kind -> natural direction
 _ROBUSTNESS_DIRECTION = {("score", "worst"): "maximize", ("score", "spread"): "minimize",
                          ("capping_percent", "worst"): "minimize", ("capping_percent", "spread"): "minimize"}
 WEIGHTINGS = ("uniform", "delta_v_frequency")

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import optuna
 
+from seattune.errors import InputError, SimulationError
 from seattune.optimize._records import compact_pulses
 from seattune.optimize.gradient import OutOfTime, UnitBox, excess, prepare, record_trial
 from seattune.optimize.problem import TrialFailed, TuningProblem
@@ -128,7 +129,8 @@ def _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radi
                       names=[v.name for v in study.variables])
     best = trials.get(tuple(result.u))
     if best is None:
-        raise ValueError("time ran out before the start was evaluated")
+        raise InputError(f"{study.path}: budget.timeout_s (or --timeout)", f"{timeout_s!r} s ran out before the start "
+                         "was evaluated: expected a limit longer than one evaluation of the pulse set")
     return ostudy.trials[best.number]
 
 
@@ -170,7 +172,8 @@ def minimise(fun, u0, *, step: float = STEP, penalty: float = PENALTY, radius: f
     except OutOfTime:
         return Result(u, np.nan, np.zeros(0), np.inf, 0, count[0], "time limit before the start was evaluated")
     if c is None:
-        raise ValueError(f"the start ({start}) cannot be evaluated")
+        raise SimulationError(f"the start ({start}) cannot be evaluated: its simulation failed (the trial's error "
+                              "is recorded in the study)")
     echo(0, u, f, c, True, f"start ({start}): exact objective {{objective}}, violation {excess(c):.4g}")
     it, message = 0, f"{max_iterations} iterations"
     try:

@@ -32,8 +32,8 @@ _SIMULATORS: dict[tuple, Simulator] = {}
 _BUILDING = threading.Lock()  # a Dask worker with several threads builds each simulator once
 
 
-def simulator(seat: str, smoothing: float = 0.0, options: SimulationOptions | None = None,
-              controller: str | None = None, occupant: str | None = None) -> Simulator:
+def cached_simulator(seat: str, smoothing: float = 0.0, options: SimulationOptions | None = None,
+                     controller: str | None = None, occupant: str | None = None) -> Simulator:
     """The process-wide simulator for this structure (built once per process); ``controller``:
     the semiactive seat's (None: the default, ``paper``); ``occupant``: None is ``m50``."""
     options = options or SimulationOptions()
@@ -45,6 +45,12 @@ def simulator(seat: str, smoothing: float = 0.0, options: SimulationOptions | No
                 _SIMULATORS[key] = Simulator.for_seat(seat, smoothing=smoothing, options=options,
                                                           controller=controller, occupant=occupant)
     return _SIMULATORS[key]
+
+
+simulator = cached_simulator
+"""The name :func:`cached_simulator` had here (``from seattune.simulation.batch import simulator``
+keeps working); the package exports it as ``cached_simulator`` only, since
+``seattune.simulation.simulator`` is the module."""
 
 
 @dataclass(frozen=True)
@@ -79,7 +85,7 @@ def evaluate_pulse(seat: str, params: Mapping[str, float] | None, pulse, *,
     protocol = load_protocol(protocol) if isinstance(protocol, str) else protocol
     dv = pulse_metrics(pulse).delta_v_kmh
     limits_name = assign_limit_set(pulse.name, dv, protocol, limit_overrides)
-    sim = simulator(seat, 0.0, options, controller, occupant)
+    sim = cached_simulator(seat, 0.0, options, controller, occupant)
     try:
         result = sim.run(pulse, params)
     except SimulationError as exc:

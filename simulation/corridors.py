@@ -104,7 +104,7 @@ def iso18571(t: np.ndarray, reference: np.ndarray, response: np.ndarray) -> dict
                          "objective-rating-metrics` (the ISO/TS 18571 implementation)") from exc
     dt = float(np.median(np.diff(t)))
     if abs(dt * ISO_RATE_HZ - 1) > 1e-6:
-        raise ValueError(f"ISO/TS 18571 needs a 10 kHz grid, got a step of {dt:g} s")
+        raise InputError("ISO/TS 18571 time axis", f"a step of {dt:g} s: expected a 10 kHz grid (1e-4 s)")
     ref = np.column_stack([t, reference])
     cmp = np.column_stack([t, response])
     r = ISO18571(reference_curve=ref, comparison_curve=cmp, dt=1.0 / ISO_RATE_HZ)

@@ -21,6 +21,7 @@ import casadi as ca
 import numpy as np
 
 from seattune.criteria.whiplash import compute_criteria
+from seattune.errors import InputError
 from seattune.model import faults as F
 from seattune.model.controllers import SENSED
 from seattune.model.seats import seat_kind
@@ -135,7 +136,8 @@ class FaultSimulator(Simulator):
     def _simulate(self, pulse, pset):
         sc = self._scenario or F.NOMINAL
         if pset["damper.n"] != 2.0:
-            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
+            raise InputError("damper.n", f"{pset['damper.n']!r}: expected 2 (the exact Bouc-Wen update is derived "
+                                         "for n = 2)")
         U, end_inputs = self._pulse_inputs(pulse)
         p = np.asarray(pset.vector(), dtype=float)
         x0 = np.asarray(self.model.initial_state(), dtype=float)

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from seattune.criteria.schema import TimeSeries
-from seattune.errors import SimulationError  # noqa: F401  (raised here; importable from here)
+from seattune.errors import InputError, SimulationError  # noqa: F401  (raised here; importable from here)
 from seattune.model.parameters import ParameterSet
 from seattune.model.system import ModelOptions, SeatModel, build_model
 from seattune.simulation import _cache
@@ -48,13 +48,13 @@ class SimulationOptions:
 
     def __post_init__(self):
         if not (0 < self.step_s <= 1e-3):
-            raise ValueError(f"step_s must be in (0, 1e-3] s, got {self.step_s}")
+            raise InputError("step_s", f"{self.step_s!r} s: expected a step in (0, 1e-3] s")
         if not (self.step_s < self.duration_s <= 2.0):
-            raise ValueError(f"duration_s must be in (step_s, 2] s, got {self.duration_s}")
+            raise InputError("duration_s", f"{self.duration_s!r} s: expected a duration in (step_s, 2] s")
         ratio = self.control_period_s / self.step_s
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(f"control_period_s ({self.control_period_s}) must be a whole multiple "
-                             f"of step_s ({self.step_s})")
+            raise InputError("control_period_s", f"{self.control_period_s!r} s: expected a whole multiple "
+                                                 f"of step_s ({self.step_s} s)")
 
     @property
     def n_steps(self) -> int:
@@ -187,7 +187,8 @@ class Simulator:
     def _simulate(self, pulse, pset: ParameterSet) -> tuple[np.ndarray, np.ndarray]:
         """States (n_states x N+1) and outputs (outputs x N+1) from T0 to the end."""
         if seat_kind(self.model.options.seat).has_mr_damper and pset["damper.n"] != 2.0:
-            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
+            raise InputError("damper.n", f"{pset['damper.n']!r}: expected 2 (the exact Bouc-Wen update is derived "
+                                         "for n = 2)")
         U, end_inputs = self._pulse_inputs(pulse)
         p = np.asarray(pset.vector(), dtype=float)
         x0 = np.asarray(self.model.initial_state(), dtype=float)
