@@ -8,6 +8,10 @@
     isomme    ISO-MME (ISO/TS 13499) sled tests read into the schema, and written from it
 
 Definitions and every open choice: ``docs/criteria.md``.
+
+Exports (``__all__``): ``CHANNELS``, ``CRITERIA_KEYS``, ``Channel``, ``Criteria``,
+``REQUIRED_CHANNELS``, ``TimeSeries``, ``cfc_filter``, ``cfc_response_db``,
+``compute_criteria``, ``j211_corridor``, ``read_timeseries_csv``, ``write_timeseries_csv``.
 """
 
 from seattune.criteria.filters import cfc_filter, cfc_response_db, j211_corridor

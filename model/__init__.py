@@ -7,6 +7,10 @@
 
 >>> from seattune.model import build_model, ModelOptions        # doctest: +SKIP
 >>> model = build_model(ModelOptions(seat="semiactive", controller="paper"))  # doctest: +SKIP
+
+Exports (``__all__``): ``CALIBRATED_FILE``, ``CONTROLLERS``, ``Controller``, ``ModelOptions``,
+``Parameter``, ``ParameterSet``, ``SeatModel``, ``build_model``, ``declared_parameters``,
+``get_controller``, ``model_parameters``, ``read_parameter_values``.
 """
 
 from __future__ import annotations

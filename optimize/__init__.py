@@ -7,6 +7,9 @@
 
 >>> from seattune.optimize import load_study, TuningProblem       # doctest: +SKIP
 >>> TuningProblem(load_study("studies/quickstart.toml")).evaluate({"control.Kv": 300.0}).values  # doctest: +SKIP
+
+Exports (``__all__``): ``Evaluation``, ``StudyDefinition``, ``TuningProblem``,
+``load_calibration_study``, ``load_study``, ``run_calibration``, ``run_study``.
 """
 
 from __future__ import annotations

@@ -9,6 +9,11 @@ struck car in m/s^2, positive forward; g = 9.80665 m/s^2.
 - :func:`read_pulse_csv`, :func:`write_pulse_csv`, :func:`read_pulse_set`: user pulses.
 - :func:`resolve_pulses`: the pulse specification every command accepts ("all", names or
   numbers, a CSV, a folder, a TOML set).
+
+Exports (``__all__``): ``DEFAULT_RATE_HZ``, ``G``, ``Pulse``, ``PulseMetrics``,
+``PulseResampledWarning``, ``get_pulse``, ``library_pulses``, ``pulse_metrics``,
+``pulse_names``, ``read_pulse_csv``, ``read_pulse_set``, ``resolve_pulses``,
+``write_pulse_csv``.
 """
 
 from seattune.pulses.io import (

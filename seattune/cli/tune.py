@@ -111,7 +111,7 @@ def tune(ctx, study_file, storage, n_trials, seed, timeout_s, n_jobs, backend, s
                 trial = run_gradient(study, storage_url=url, hybrid=hybrid, schedule=schedule,
                                      max_iterations=iterations, jit=jit, timeout_s=timeout_s,
                                      allow_changed_problem=allow_changed_problem, echo=click.echo)
-        except Fault:
+        except (Fault, InputError):  # each names its file or key already
             raise
         except ValueError as exc:
             raise InputError(str(study_file), str(exc)) from None
