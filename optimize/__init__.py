@@ -9,6 +9,10 @@
 
 >>> from seattune.optimize import load_study, TuningProblem       # doctest: +SKIP
 >>> TuningProblem(load_study("studies/quickstart.toml")).evaluate({"control.Kv": 300.0}).values  # doctest: +SKIP
+
+Exports (``__all__``): ``Evaluation``, ``FrontComparison``, ``StudyDefinition``,
+``TuningProblem``, ``TuningResult``, ``compare_fronts``, ``export_front``, ``export_trial``,
+``load_calibration_study``, ``load_study``, ``run_calibration``, ``run_study``, ``tune``.
 """
 
 from __future__ import annotations

@@ -291,7 +291,7 @@ def _run_gradient(definition, url, where, hybrid, gradient_from, schedule, itera
             trial = run_gradient(definition, storage_url=url, hybrid=hybrid, schedule=schedule,
                                  max_iterations=iterations, jit=jit, timeout_s=timeout_s,
                                  allow_changed_problem=allow_changed_problem, echo=echo)
-    except Fault:
+    except (Fault, InputError):  # already one line naming where
         raise
     except ValueError as exc:
         raise InputError(where, str(exc)) from None

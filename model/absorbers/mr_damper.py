@@ -10,6 +10,7 @@ symbolic exponent would also put log(|z|) = -inf into the derivatives at z = 0).
 
 from __future__ import annotations
 
+from seattune.errors import InputError
 from seattune.model import damper
 from seattune.model.absorbers.base import Absorber, AbsorberTerms, register
 
@@ -39,4 +40,5 @@ class MRDamper(Absorber):
 
     def check_values(self, values):
         if values["damper.n"] != 2.0:
-            raise ValueError("damper.n must be 2: the exact Bouc-Wen update is derived for n = 2")
+            raise InputError("damper.n", f"{values['damper.n']!r}: expected 2 (the exact Bouc-Wen update is derived "
+                                         "for n = 2)")
