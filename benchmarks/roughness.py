@@ -1,4 +1,4 @@
-"""Where is the exact objective rough? Line scans with one roughness source switched off at a time.
+r"""Where is the exact objective rough? Line scans with one roughness source switched off at a time.
 
 Along one parameter line (log-spaced), every variant simulates the chosen pulses, computes the
 criteria and the study's ``score_margin`` objective, and writes per point the objective, each
@@ -78,6 +78,9 @@ class SmoothSlidingScale(Exact):
 
 @dataclass(frozen=True)
 class Variant:
+    """One way of computing the objective along a line: which switch sites are smoothed, the control
+    period, and whether the criteria's maxima and the sliding scale are smoothed."""
+
     name: str
     sites: tuple = ()                  # model switch sites smoothed: ((site, eps), ...)
     control_period_s: float = 1e-3

@@ -229,7 +229,6 @@ def compute_criteria(ts: TimeSeries, *, contact_threshold_n: float = CONTACT_THR
     :class:`UserWarning` is issued; then T-HRC(end) is the end of the record and HrCt ``inf``.
     """
     t = ts.time
-    i0 = t0_index(t)
     signal = D.filtered_signals(ts, lambda name, x, cfc: _filtered(ts, name, cfc))
     win, contact = criterion_windows(t, ts["hr_force_n"], signal("head_vx_rel_m_s"), windows,
                                      threshold_n=contact_threshold_n, source=ts.source)

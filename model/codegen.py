@@ -33,7 +33,6 @@ function).
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import tempfile

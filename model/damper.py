@@ -47,13 +47,16 @@ through :class:`seattune.model._smooth.Switches`: exact for ``eps = 0``, smooth 
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import casadi as ca
 import numpy as np
 
 from seattune.model._smooth import Switches
 from seattune.model.parameters import Parameter, ParameterSet
+
+if TYPE_CHECKING:
+    from seattune.model.substep import ExactSubstep
 
 __all__ = [
     "PARAMETERS", "STATES", "STATE_UNITS", "W_SCALE", "Z_SCALE",

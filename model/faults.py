@@ -159,6 +159,8 @@ NOMINAL = Scenario("nominal")
 
 @dataclass(frozen=True)
 class FaultSet:
+    """The scenarios of one fault-set file (``path``), each with its effects, and the file's seed."""
+
     path: str
     seed: int
     scenarios: tuple[Scenario, ...] = field(default=())

@@ -48,6 +48,9 @@ SURFACES = ("seatpan", "seatback", "headrest")
 
 @dataclass(frozen=True)
 class Segment:
+    """A rigid body of the occupant's planar chain: the posture keys of its lower joint and its centre
+    of gravity, and how many joint coordinates its rotation sums."""
+
     name: str
     base: str      # posture key of the joint at its lower end (pelvis: H)
     cog: str       # posture key of its centre of gravity
@@ -66,6 +69,9 @@ SEGMENTS = (
 
 @dataclass(frozen=True)
 class Contact:
+    """A contact circle on an occupant segment against a seat surface (seatpan, seatback or headrest);
+    centre in the design posture, car frame relative to the recliner pivot (m)."""
+
     segment: str
     centre: tuple[float, float]  # design-posture centre, car frame relative to the pivot (m)
     radius: float                # m
@@ -117,7 +123,7 @@ class Occupant:
                 "contacts": {k: [c.segment, list(c.centre), c.radius, c.surface] for k, c in self.contacts.items()}}
 
     def parameter_defaults(self) -> dict[str, float]:
-        """This occupant's defaults of the per-occupant parameters (masses, inertias, joint laws)."""
+        """The occupant's defaults of the per-occupant parameters (masses, inertias, joint laws)."""
         out = {}
         for s, (m, _) in self.masses.items():
             out[f"occupant.{s}.mass"] = m

@@ -13,6 +13,9 @@ from seattune.errors import InputError
 
 @dataclass(frozen=True)
 class SeatKind:
+    """A registered seat: its absorber (``seattune.model.absorbers``), its default controller (None:
+    uncontrolled) and a description."""
+
     name: str
     absorber: str                 # a name in seattune.model.absorbers.ABSORBERS
     default_controller: str | None

@@ -243,8 +243,8 @@ def model_variants() -> list[tuple[str, str | None]]:
 def all_parameters(calibrated: Path | None = CALIBRATED_FILE) -> tuple[Parameter, ...]:
     """The union of every model variant's parameters (first declaration of each name)."""
     union: dict[str, Parameter] = {}
-    for seat_kind, ctrl in model_variants():
-        for p in model_parameters(seat_kind, calibrated, controller=ctrl):
+    for seat_name, ctrl in model_variants():
+        for p in model_parameters(seat_name, calibrated, controller=ctrl):
             union.setdefault(p.name, p)
     return tuple(union.values())
 
@@ -491,7 +491,7 @@ class _Builder:
         seat-pan, and the diagonal part from a car-fixed D-ring over the front of the chest to
         the buckle on the seat-pan. Each is tension only, with slack; in a rear impact they are
         slack until the occupant rebounds forward from the seat."""
-        p, sw = self.p, self.sw
+        p = self.p
         pb = self.occ.posture["belt"]
         anchor0 = seat.LAP_ANCHOR
         anchor = vec(anchor0[0], anchor0[1]) + self.pivot

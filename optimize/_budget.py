@@ -91,7 +91,7 @@ class BudgetLock:
 
 
 def join(ostudy: optuna.Study, lock: BudgetLock) -> int:
-    """This worker's ordinal on the study (0 for the first worker ever), taken atomically."""
+    """The calling worker's ordinal on the study (0 for the first worker ever), taken atomically."""
     with lock.held():
         k = int(ostudy.user_attrs.get(WORKERS_ATTR, 0))
         ostudy.set_user_attr(WORKERS_ATTR, k + 1)

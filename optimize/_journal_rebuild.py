@@ -57,6 +57,7 @@ class Rec:
 @dataclass
 class Slot:
     """A record lost at this point of the file (``cut``), or foreign content dropped here."""
+
     line: int
     cut: bool
     op: int | None = None

@@ -39,6 +39,9 @@ TARGET_CRITERIA = ("NIC", "Nkm", "Fsh_neg", "Ftn", "MyU", "FshL", "MyL", "T1a", 
 
 @dataclass(frozen=True)
 class CalibrationStudy:
+    """A calibration study file (``studies/calibration.toml``), read and checked: the passive seat's
+    parameters to fit, the targets and weights, the method and its budget."""
+
     path: Path
     name: str
     seat: str
@@ -61,6 +64,8 @@ class CalibrationStudy:
 
 
 def load_calibration_study(path: str | Path) -> CalibrationStudy:
+    """The calibration study at ``path``, every key checked (an InputError names the file and key); the
+    targets are the paper's passive results (Tables A2-A5)."""
     from seattune.model.system import model_parameters
 
     path = Path(path)
@@ -439,6 +444,8 @@ def write_cross_validation_report(study: CalibrationStudy, params: Mapping[str, 
 
 
 def write_defaults_file(path: Path, study: CalibrationStudy, params: Mapping[str, float], summary: dict) -> None:
+    """Write the model's default parameter file ``path`` from a calibration: every fitted parameter
+    with unit, range and provenance (study, version, date, summary), atomically."""
     from seattune.model.system import declared_parameters
 
     decl = {p.name: p for p in declared_parameters(study.seat)}

@@ -35,6 +35,7 @@ FORMATS = (".toml", ".json")
 
 
 def git_commit() -> str:
+    """The checked-out commit of the source tree, or ``unknown`` outside a git checkout (provenance)."""
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
                              cwd=Path(__file__).resolve().parent)

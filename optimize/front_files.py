@@ -75,6 +75,7 @@ def write_front_file(path: str | Path, objectives: Sequence[str], front: Sequenc
 
 
 def is_front_file(spec: str) -> bool:
+    """Whether ``spec`` names a front file (<study>_front.csv) rather than a study file or name."""
     return str(spec).endswith(".csv")
 
 

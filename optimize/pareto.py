@@ -89,6 +89,8 @@ def hypervolume_2d(points: np.ndarray, reference: Sequence[float]) -> float:
 
 
 def to_minimisation(values: np.ndarray, directions: Sequence[str]) -> np.ndarray:
+    """``values`` (n x m) with each maximised objective negated, so that smaller is better in every
+    column."""
     sign = np.array([1.0 if d == "minimize" else -1.0 for d in directions])
     return np.asarray(values, dtype=float) * sign
 

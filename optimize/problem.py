@@ -96,6 +96,8 @@ class TrialFailed(RuntimeError):
 
 
 def delta_v_frequency_weight(delta_v_kmh: float) -> float:
+    """The weight of a pulse by its delta-v (km/h) for the ``delta_v_frequency`` weighting: low-severity
+    impacts are the common ones (4, 2, 1 below 14, 18, 22 km/h; 0.5 above)."""
     for limit, weight in ((14.0, 4.0), (18.0, 2.0), (22.0, 1.0)):
         if delta_v_kmh < limit:
             return weight
@@ -104,6 +106,9 @@ def delta_v_frequency_weight(delta_v_kmh: float) -> float:
 
 @dataclass(frozen=True)
 class Evaluation:
+    """One design evaluated on the study's pulses: the objective values, the constraint values (<= 0 is
+    met), the per-pulse evaluations and, with ``[faults]``, the evaluation under each scenario."""
+
     values: tuple[float, ...]
     constraints: tuple[float, ...]
     pulses: tuple[PulseEvaluation, ...] = field(repr=False)

@@ -43,6 +43,9 @@ CRITERIA = ("NIC", "Nkm", "vr", "Fsh_pos", "Fsh_neg", "Ftn", "MyU", "FshL", "MyL
 
 @dataclass
 class Row:
+    """One sensitivity: d(quantity)/d(parameter) on one pulse from the smooth model's AD, with the
+    exact model's central differences beside it."""
+
     quantity: str
     pulse: str
     parameter: str

@@ -139,7 +139,7 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     design0 = {v.name: v.from_internal(x) for v, x in zip(variables, theta0)}
     step, control = compiled_steps(study.seat, study.controller, jit)
     traj = build_trajectory(model, options.n_steps, options.steps_per_control, step, control)
-    n_pulses, n = len(problem.pulses), options.n_steps
+    n_pulses = len(problem.pulses)
     threads = pulse_threads(n_pulses) if threads is None else max(1, min(int(threads), n_pulses))
     # every pulse's simulation in one map call, in threads (and so is its reverse sweep)
     U_all = ca.DM(np.hstack([pulse_inputs(pulse, options) for pulse in problem.pulses]))

@@ -24,6 +24,9 @@ KINDS = ("float", "int", "choice")
 
 @dataclass(frozen=True)
 class DesignVariable:
+    """A design variable of a study: the model parameter it sets, its bounds (log or linear), or its
+    choices."""
+
     name: str
     lower: float | None = None
     upper: float | None = None

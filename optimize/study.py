@@ -158,6 +158,8 @@ AGGREGATES = ("worst", "mean")
 
 @dataclass(frozen=True)
 class Objective:
+    """One ``[[objectives]]`` entry: its kind, direction and the options its kind takes."""
+
     kind: str
     direction: str
     criteria: Mapping[str, float] = field(default_factory=dict)  # capping_percent weights
@@ -180,6 +182,9 @@ class Objective:
 
 @dataclass(frozen=True)
 class Constraints:
+    """The ``[constraints]`` table: worst-pulse seat-pan stroke (cm) and seatback rotation (deg) limits
+    (None: none), and whether any capped pulse makes a design infeasible."""
+
     max_seatpan_stroke_cm: float | None = 12.0
     max_seatback_rotation_deg: float | None = 32.0
     no_capping: bool = True
@@ -211,6 +216,9 @@ class FaultSpec:
 
 @dataclass(frozen=True)
 class StudyDefinition:
+    """A study file, read and checked (``load_study``): seat, method, budget, pulses, scoring,
+    objectives, constraints, fixed values and design variables."""
+
     path: Path
     name: str
     seat: str

@@ -136,6 +136,9 @@ def _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radi
 
 @dataclass
 class Result:
+    """What the trust region returns: the last accepted point in the unit box, its objective,
+    constraints and merit, and the iteration and evaluation counts."""
+
     u: np.ndarray
     """The last accepted point (the unit box)."""
     f: float

@@ -153,6 +153,8 @@ _FAULT_SIMULATORS: dict = {}
 
 
 def fault_simulator(controller: str | None, options: SimulationOptions) -> FaultSimulator:
+    """The fault-injecting simulator of the semiactive seat with ``controller``, built once per process
+    and options."""
     key = (controller, options)
     if key not in _FAULT_SIMULATORS:
         _FAULT_SIMULATORS[key] = FaultSimulator(ModelOptions(seat="semiactive", controller=controller), options)

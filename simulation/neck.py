@@ -80,6 +80,9 @@ def read_t1_accel(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class NeckOptions:
+    """Options of the head-neck simulation driven by a prescribed T1 motion: duration, step (s), and
+    whether the neck muscles act."""
+
     duration_s: float = 0.150
     step_s: float = 1.0e-4
     muscles: bool = False

@@ -14,7 +14,7 @@ from seattune.cli import cli
 from seattune.errors import InputError
 from seattune.optimize.problem import TuningProblem
 from seattune.optimize.study import load_study
-from seattune.scoring.euroncap import load_protocol, percent_of_capping, score
+from seattune.scoring.euroncap import percent_of_capping, score
 from seattune.simulation.batch import PulseEvaluation
 
 # Inside every capping limit of both kaya2024 sets (as in test_scoring.GOOD)

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 

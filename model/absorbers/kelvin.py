@@ -27,6 +27,9 @@ def kelvin_force(p, x, xd):
 
 @register
 class KelvinElement(Absorber):
+    """The passive seat's absorber: a nonlinear Kelvin element (spring, cubic spring and damper in
+    parallel) between seat-pan and rail."""
+
     name = "kelvin"
     label = "Kelvin absorber"
     summary = "nonlinear Kelvin element: F = k x + k3 x^3 + c xd (the passive seat)"

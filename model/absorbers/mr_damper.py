@@ -17,6 +17,9 @@ from seattune.model.absorbers.base import Absorber, AbsorberTerms, register
 
 @register
 class MRDamper(Absorber):
+    """The semiactive seat's absorber: the MR damper, modified Bouc-Wen (paper eqs (3)-(6), Table 1),
+    its voltage commanded by the seat's controller."""
+
     name = "mr_damper"
     label = "MR damper"
     summary = "MR damper, modified Bouc-Wen (Spencer et al. 1997; paper Table 1), voltage from a controller"

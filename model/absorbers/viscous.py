@@ -34,6 +34,8 @@ def viscous_force(p, xd):
 
 @register
 class ViscousDamper(Absorber):
+    """A linear viscous damper, F = c xd: the passive seat without the Kelvin element's springs."""
+
     name = "viscous"
     label = "viscous damper"
     summary = "linear viscous damper: F = c xd"

@@ -19,6 +19,8 @@ from seattune.model.controllers.paper import START_STROKE, sliding_flag
 
 @register
 class OnOffController(Controller):
+    """On-off baseline: the damper at u_max from the moment the seat-pan is sensed sliding, else 0 V."""
+
     name = "onoff"
     summary = "u_max once the seat-pan is sensed sliding, else 0 V"
     states = ("active", "u")

@@ -34,6 +34,9 @@ C_SKY = Parameter(
 
 @register
 class SkyhookController(Controller):
+    """Clipped skyhook baseline: the force c_sky times the seat-pan's absolute velocity where the
+    damper can give it, the voltage by the paper's rule (16)."""
+
     name = "skyhook"
     summary = "clipped skyhook damping c_sky x absolute seat-pan velocity, voltage by rule (16)"
     states = ("active", "u", "F_c")

@@ -37,6 +37,7 @@ pulses = resolve_pulses(study.pulse_set)
 
 
 def design(file: Path) -> dict:
+    """The design variables' values of an exported parameter file ``file``."""
     if not file.is_file():
         sys.exit(f"{file}: missing; run the export commands in this file's docstring")
     best = tomllib.loads(file.read_text())
@@ -72,6 +73,7 @@ print(f"passive: {passive_total:.2f}")
 
 
 def write(path, rows):
+    """Write ``rows`` (dicts with the same keys) as the CSV ``path``."""
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()

@@ -1,3 +1,5 @@
+"""``python -m seattune.cli``: the ``seattune`` command."""
+
 from seattune.cli import main
 
 main()

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from seattune._io import save_figure, write_csv
 from seattune.errors import InputError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 LOOP_COLUMNS = ("time_s", "x_m", "v_m_s", "voltage_v", "force_n")
 _MAX_STEPS = 2_000_000
