@@ -3,7 +3,7 @@ re-analysed in seconds without the studies' journals (which are not committed: 2
 20 variables each).
 
 A front file is ``<study>_front.csv`` (``trial``, the two objectives, the design variables;
-floats written with ``repr``, so they read back exactly). The folder it lies in also holds
+floats written with ``repr``, so they read back exactly), written by :func:`write_front_file`. The folder it lies in also holds
 ``summary.json`` (each study's seat, trial count and generation size, the objectives'
 directions, the paper's designs as evaluated) and ``hypervolume_history.csv`` (the hypervolume
 per generation over every trial, which a front alone cannot give); both are used where they
@@ -18,6 +18,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Sequence
 
 from seattune.errors import InputError
 
@@ -62,7 +63,19 @@ class RecordedStudy:
     path: Path
 
 
+def write_front_file(path: str | Path, objectives: Sequence[str], front: Sequence[FrontTrial],
+                     variables: Sequence[str]) -> None:
+    """Write ``front`` to ``path`` (``<study>_front.csv``, atomically): ``trial``, the two
+    ``objectives``, then the design ``variables`` in that order; floats as ``repr``, so
+    :func:`read_front_file` reads them back exactly."""
+    from seattune import _io
+
+    _io.write_csv(path, ["trial", *objectives, *variables],
+                  [[t.number, *t.values, *[t.params[k] for k in variables]] for t in front])
+
+
 def is_front_file(spec: str) -> bool:
+    """Whether ``spec`` names a front file (<study>_front.csv) rather than a study file or name."""
     return str(spec).endswith(".csv")
 
 

@@ -4,7 +4,7 @@ A study file::
 
     [study]
     name = "semiactive-controller"      # default: the file name
-    seat = "semiactive"                  # passive | semiactive
+    seat = "semiactive"                  # a registered seat (model/seats.py): passive | semiactive | viscous
     controller = "paper"                 # semiactive seat only: paper | onoff | skyhook
     occupant = "m50"                     # m50 (default, calibrated) | f05 | m95 (scaled, uncalibrated),
                                          # or a list (robust: the pulse set runs for each occupant,
@@ -121,7 +121,9 @@ from typing import Any, Mapping
 
 from seattune import _input
 from seattune.errors import InputError
-from seattune.model.seats import SEATS
+from seattune.model.seats import SEATS, seat_kind
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
+from seattune.optimize.objectives import OBJECTIVES
 from seattune.optimize.space import DesignVariable, parse_design_variables
 
 log = logging.getLogger(__name__)
@@ -142,14 +144,13 @@ _OPTION_MIN = {"n_startup_trials": 0, "n_ei_candidates": 1, "population_size": 2
                "crossover_prob": 0.0, "swapping_prob": 0.0}
 _OPTION_CHOICES = {"restart_strategy": ("ipop", "bipop"), "qmc_type": ("sobol", "halton")}
 _OPTION_MAX = {"mutation_prob": 1.0, "crossover_prob": 1.0, "swapping_prob": 1.0}
-OBJECTIVE_KINDS = {"score_margin": "maximize", "score": "maximize", "capping_percent": "minimize", "packaging": "minimize",
-                   "robustness": "minimize"}
+OBJECTIVE_KINDS = {name: kind.direction for name, kind in OBJECTIVES.items()}  # kind -> natural direction
 _ROBUSTNESS_DIRECTION = {("score", "worst"): "maximize", ("score", "spread"): "minimize",
                          ("capping_percent", "worst"): "minimize", ("capping_percent", "spread"): "minimize"}
 WEIGHTINGS = ("uniform", "delta_v_frequency")
 MARGINS = ("hpl", "capping")
 DEFAULT_MARGIN_WEIGHT = 0.1
-DEFAULT_PROTOCOL_NAME = "kaya2024"
+DEFAULT_PROTOCOL_NAME = DEFAULT_PROTOCOL
 DEFAULT_DURATION_S = 0.4
 """The simulated record per pulse (s): seattune.simulation.simulator.SimulationOptions.duration_s."""
 AGGREGATES = ("worst", "mean")
@@ -157,6 +158,8 @@ AGGREGATES = ("worst", "mean")
 
 @dataclass(frozen=True)
 class Objective:
+    """One ``[[objectives]]`` entry: its kind, direction and the options its kind takes."""
+
     kind: str
     direction: str
     criteria: Mapping[str, float] = field(default_factory=dict)  # capping_percent weights
@@ -179,6 +182,9 @@ class Objective:
 
 @dataclass(frozen=True)
 class Constraints:
+    """The ``[constraints]`` table: worst-pulse seat-pan stroke (cm) and seatback rotation (deg) limits
+    (None: none), and whether any capped pulse makes a design infeasible."""
+
     max_seatpan_stroke_cm: float | None = 12.0
     max_seatback_rotation_deg: float | None = 32.0
     no_capping: bool = True
@@ -210,6 +216,9 @@ class FaultSpec:
 
 @dataclass(frozen=True)
 class StudyDefinition:
+    """A study file, read and checked (``load_study``): seat, method, budget, pulses, scoring,
+    objectives, constraints, fixed values and design variables."""
+
     path: Path
     name: str
     seat: str
@@ -409,12 +418,10 @@ def load_study(path: str | Path, text: str | dict | None = None) -> StudyDefinit
              f"{w}: study")
     name = check_study_name(_get(study, "name", str, f"{w}: study", path.stem), f"{w}: study.name")
     seat = _get(study, "seat", str, f"{w}: study", required=True)
-    if seat not in SEATS:
-        raise InputError(f"{w}: study.seat", f"{seat!r}: expected {' or '.join(map(repr, SEATS))}")
-    kind = SEATS[seat]
+    kind = seat_kind(seat, f"{w}: study.seat")  # the registry (model/seats.py): InputError listing the seats
     controller = _get(study, "controller", str, f"{w}: study", kind.default_controller)
     if not kind.controlled and controller is not None:
-        raise InputError(f"{w}: study.controller", f"{controller!r}: the passive seat has no controller")
+        raise InputError(f"{w}: study.controller", f"{controller!r}: the {seat} seat has no controller")
     if controller is not None:
         from seattune.model.controllers import get_controller
 

@@ -10,6 +10,7 @@ import click
 
 from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, SEAT, FiniteFloat, check_controller, read_params
 from seattune.model.seats import SEATS
+from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,7 @@ def _check_step(step_s: float) -> float:
 @click.option("--compare", is_flag=True,
               help="Also simulate the other seat on the same pulse (its defaults; the --params keys it "
                    "has apply too) and overlay it on the neck-load and seat-pan velocity figures.")
-@click.option("--protocol", default="kaya2024", show_default=True,
+@click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True,
               help="Scoring protocol: kaya2024 (the paper's Table 5), euroncap2026, or a protocol TOML file.")
 @click.option("--windows", "windows_choice", type=click.Choice(("protocol", "record")), default="protocol",
               show_default=True, help="Criterion windows of criteria.json: the protocol's, or 'record' (neck "
@@ -99,15 +100,18 @@ def simulate(seat, controller, occupant, pulse_name, pulse_file, params_file, ou
         title = f"{name} seat, {pulse.name}{who}"
         runs = {f"{name} seat": ts}
         if compare:
-            from seattune.cli.evaluate import _shared
+            from seattune.model.system import values_for_model
 
             other = next(s for s in SEATS if s != seat)
             other_sim = Simulator.for_seat(other, options=sim.options, occupant=occupant)
-            runs[f"{other} seat"] = other_sim.run(pulse, _shared(params_file, other)).timeseries
+            runs[f"{other} seat"] = other_sim.run(pulse, values_for_model(params_file, other)).timeseries
             title = f"{name} vs {other} seat, {pulse.name}{who}"
         plots.plot_neck_loads(runs, title, out_dir / "upper_neck_loads.png", windows=protocol.criterion_windows)
         plots.plot_seatpan_velocity(runs, title, out_dir / "seatpan_velocity.png")
-        plots.plot_damper(ts, f"{name} seat, {pulse.name}{who}", out_dir / "damper.png")
+        from seattune.model.absorbers import get_absorber
+
+        plots.plot_damper(ts, f"{name} seat, {pulse.name}{who}", out_dir / "damper.png",
+                          absorber=get_absorber(SEATS[seat].absorber).label)
         X = sim.states(pulse, values)
         p = np.asarray(sim.parameters(values).vector())
         h = sim.options.step_s
