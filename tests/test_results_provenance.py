@@ -228,18 +228,18 @@ def option_words(words: list[str]) -> list[str]:
     return out
 
 
-@pytest.mark.parametrize("readme,cmd", commands_of("seattune"), ids=case_id)
-def test_seattune_commands_in_the_readmes_exist(readme, cmd):
+def seattune_problem(cmd: list[str]) -> str | None:
+    """What is wrong with a ``seattune ...`` command (no such subcommand or option), or None."""
     words = [w for w in cmd[1:] if w not in GLOBAL_OPTIONS]
     command: click.Command = cli
     path = ["seattune"]
     while isinstance(command, click.Group):
-        assert words and words[0] in command.commands, \
-            f"{readme.relative_to(ROOT)}: `{' '.join(cmd)}`: {' '.join(path)} has no subcommand {words[:1]}"
+        if not words or words[0] not in command.commands:
+            return f"{' '.join(path)} has no subcommand {words[:1]}"
         path.append(words[0])
         command, words = command.commands[words[0]], words[1:]
     unknown = sorted(set(option_words(words)) - options_of(command))
-    assert not unknown, f"{readme.relative_to(ROOT)}: `{' '.join(cmd)}`: {' '.join(path)} has no option(s) {unknown}"
+    return f"{' '.join(path)} has no option(s) {unknown}" if unknown else None
 
 
 @lru_cache(maxsize=None)
@@ -247,22 +247,64 @@ def module_help(module: str) -> str:
     """A module's argparse --help text, from its main(argv) (nothing else runs)."""
     main = importlib.import_module(module).main
     out = io.StringIO()
-    with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
-        main(["--help"])
+    with contextlib.redirect_stdout(out):
+        try:
+            main(["--help"])
+        except SystemExit:
+            pass
     return out.getvalue()
+
+
+def python_problem(cmd: list[str]) -> str | None:
+    """What is wrong with a ``python ...`` command (no such module, option or script), or None."""
+    words = cmd[1:]
+    if words[0] == "-c":
+        return None  # inline code: its imports are the code's own
+    if words[0] == "-m":
+        module = words[1]
+        if importlib.util.find_spec(module) is None:
+            return f"no module {module}"
+        text = module_help(module)
+        unknown = sorted(o for o in set(option_words(words[2:])) if not re.search(re.escape(o) + r"(?![\w-])", text))
+        return f"{module} has no option(s) {unknown}" if unknown else None
+    return None if (ROOT / words[0]).is_file() else f"no script {words[0]}"
+
+
+def test_the_checks_tell_a_wrong_command():
+    """Known commands pass; a misspelt subcommand, group subcommand, option or module fails."""
+    ok = ["seattune", "pareto", "a.csv", "--out", "o", "--no-paper-designs"]
+    assert seattune_problem(ok) is None
+    assert seattune_problem(["seattune", "-v", "validate", "neck-fit", "--t1-accel", "a", "--out", "o"]) is None
+    assert "no option(s) ['--outt']" in seattune_problem(["seattune", "pareto", "a.csv", "--outt", "o"])
+    assert "no subcommand ['paretto']" in seattune_problem(["seattune", "paretto"])
+    assert "seattune validate has no subcommand ['neckfit']" in seattune_problem(["seattune", "validate", "neckfit"])
+    assert seattune_problem(["seattune", "evaluate", "--pulses=SN16", "--out", "x.csv"]) is None
+    assert "'--pulse'" in seattune_problem(["seattune", "evaluate", "--pulse=SN16"])
+    assert python_problem(["python", "-m", "seattune.benchmarks.seeds", "--out", "o", "--summary-only"]) is None
+    assert "['--summary']" in python_problem(["python", "-m", "seattune.benchmarks.seeds", "--summary"])
+    assert "no module" in python_problem(["python", "-m", "seattune.benchmarks.nothing_here"])
+    assert "no script" in python_problem(["python", "results/nothing_here.py"])
+
+
+def test_the_naming_rule():
+    """A file is named by its own folder's README by name or glob; a parent's README must give
+    its path from the parent's folder (a bare file name there would be ambiguous)."""
+    file = RESULTS / "pareto" / "with_recliner" / "fronts.png"
+    own, parent = file.parent / "README.md", RESULTS / "pareto" / "README.md"
+    assert is_named(file, own, {"fronts.png"}) and is_named(file, own, {"*.png"})
+    assert not is_named(file, own, {"front.png"})
+    assert not is_named(file, parent, {"fronts.png"})
+    assert is_named(file, parent, {"with_recliner/fronts.png"}) and is_named(file, parent, {"*/fronts.png"})
+    assert is_named(file, parent, {"results/pareto/with_recliner/fronts.png"})
+
+
+@pytest.mark.parametrize("readme,cmd", commands_of("seattune"), ids=case_id)
+def test_seattune_commands_in_the_readmes_exist(readme, cmd):
+    problem = seattune_problem(cmd)
+    assert problem is None, f"{readme.relative_to(ROOT)}: `{' '.join(cmd)}`: {problem}"
 
 
 @pytest.mark.parametrize("readme,cmd", commands_of("python"), ids=case_id)
 def test_python_commands_in_the_readmes_exist(readme, cmd):
-    words = cmd[1:]
-    where = f"{readme.relative_to(ROOT)}: `{' '.join(cmd)}`"
-    if words[0] == "-c":
-        return  # inline code: its imports are the code's own
-    if words[0] == "-m":
-        module = words[1]
-        assert importlib.util.find_spec(module) is not None, f"{where}: no module {module}"
-        text = module_help(module)
-        unknown = sorted(o for o in set(option_words(words[2:])) if not re.search(re.escape(o) + r"\b", text))
-        assert not unknown, f"{where}: {module} has no option(s) {unknown}"
-    else:
-        assert (ROOT / words[0]).is_file(), f"{where}: no script {words[0]}"
+    problem = python_problem(cmd)
+    assert problem is None, f"{readme.relative_to(ROOT)}: `{' '.join(cmd)}`: {problem}"
