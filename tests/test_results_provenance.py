@@ -9,7 +9,7 @@ or fenced) holding at least one command line that starts with ``seattune`` or ``
 (also ``.venv/bin/...``, after an optional ``nice``); files a command writes beside the one it
 names are listed in ``# writes ...`` comment lines of the block.
 
-Every ``seattune`` command in those blocks must be a real subcommand (a group's subcommand
+Every ``seattune`` command in those blocks (and in their prose, as `seattune ...`) must be a real subcommand (a group's subcommand
 too) and every option it passes one of that command's options, read from the click command
 objects; every ``python -m`` module must exist and its options appear in its ``--help``; every
 ``python <script>.py`` must exist. So renaming an option or a command breaks this test. No
@@ -204,10 +204,19 @@ def test_every_committed_result_is_named_in_a_command_block():
                          f"in a seattune/python command block: {missing}")
 
 
+def inline_commands(readme: Path) -> list[str]:
+    """The README's inline code spans that are seattune commands (`seattune tune ...` in prose),
+    joined over line breaks."""
+    text = " ".join(readme.read_text().split())
+    return [span for span in re.findall(r"`([^`]+)`", text) if span.startswith("seattune ")]
+
+
 def commands_of(name: str) -> list[tuple[Path, list[str]]]:
-    """(README, words) of every NAME command ('seattune' or 'python') in the READMEs."""
-    return [(r, cmd) for r in readmes() for b in command_blocks(r) for line in b for cmd in commands(line)
-            if program(cmd) == name]
+    """(README, words) of every NAME command ('seattune' or 'python') in the READMEs: in their
+    code blocks, and the seattune commands in their prose."""
+    lines = [(r, line) for r in readmes() for b in command_blocks(r) for line in b]
+    lines += [(r, span) for r in readmes() for span in inline_commands(r)]
+    return [(r, cmd) for r, line in lines for cmd in commands(line) if program(cmd) == name]
 
 
 def case_id(value) -> str:
