@@ -1,21 +1,20 @@
 """Every committed result has the command that regenerates it (issue #21 ask 5).
 
 Each file that git tracks under ``results/`` (other than the READMEs and dot files such as a
-``.gitignore``) must be named, by its
-file name or by a glob that matches it, inside a command block of its folder's README.md or
-of a parent folder's README.md (a parent names it by its path from that folder, for example
-``cmaes-*/result.json``). A command block is a Markdown code block (indented by four spaces
-or fenced) holding at least one command line that starts with ``seattune`` or ``python``
-(also ``.venv/bin/...``, after an optional ``nice``); files a command writes beside the one it
-names are listed in ``# writes ...`` comment lines of the block.
+``.gitignore``) must be named, by its file name or by a glob that matches it, inside a command
+block of its folder's README.md or of a parent folder's README.md (a parent names it by its
+path from that folder, for example ``cmaes-*/result.json``). A command block is a Markdown code
+block (indented by four spaces or fenced) holding at least one command line that starts with
+``seattune`` or ``python`` (also ``.venv/bin/...``, after an optional ``nice``); files a
+command writes beside the one it names are listed in ``# writes ...`` comment lines of the block.
 
-Every ``seattune`` command in those blocks (and in their prose, as `seattune ...`) must be a real subcommand (a group's subcommand
-too) and every option it passes one of that command's options, read from the click command
-objects; every ``python -m`` module must exist and its options appear in its ``--help``; every
-``python <script>.py`` must exist. So renaming an option or a command breaks this test. No
-simulation runs: the test only reads files and the commands' declarations.
+Every ``seattune`` command in those blocks (and in the READMEs' prose, as `seattune ...`) must
+be a real subcommand (a group's subcommand too) and every option it passes one of that
+command's options, read from the click command objects; every ``python -m`` module must exist
+and its options appear in its ``--help``; every ``python <script>.py`` must exist. So renaming
+an option or a command breaks this test. No simulation runs: the test only reads files and the
+commands' declarations.
 """
-
 from __future__ import annotations
 
 import contextlib
