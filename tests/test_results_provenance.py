@@ -15,6 +15,7 @@ and its options appear in its ``--help``; every ``python <script>.py`` must exis
 an option or a command breaks this test. No simulation runs: the test only reads files and the
 commands' declarations.
 """
+
 from __future__ import annotations
 
 import contextlib
