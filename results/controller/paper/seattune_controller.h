@@ -6,7 +6,7 @@
 
 #define SEATTUNE_N_STATES 8
 #define SEATTUNE_N_SENSED 9
-#define SEATTUNE_CONTROL_PERIOD_S 0.001
+#define SEATTUNE_CONTROL_PERIOD_S 0.0001
 #define SEATTUNE_U_INDEX 4 /* state_next[SEATTUNE_U_INDEX]: the voltage command u (V) */
 
 /* state layout (all 0 at T0): active, v_d, x_d, int_e, u, a_d, F_c, M_TE */

@@ -83,7 +83,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05-a03);
   if (res[0]!=0) res[0][0]=a05;
   a03=arg[0]? arg[0][1] : 0;
-  a00=1.0000000000000000e-03;
+  a00=1.0000000000000000e-04;
   a06=arg[0]? arg[0][5] : 0;
   a06=(a00*a06);
   a06=(a03+a06);
