@@ -63,8 +63,11 @@ from seattune import _input
 from seattune.errors import InputError
 from seattune.model.controllers import DEFAULT_CONTROL_PERIOD_S, SENSED
 
-MAX_DELAY_PERIODS = 10
-"""Longest sensor delay in control periods (the delay line is this long: 10 ms at 1 kHz)."""
+MAX_DELAY_MS = 10.0
+"""Longest sensor delay (ms) at the default control rate: the shipped fault sets go to 5 ms."""
+MAX_DELAY_PERIODS = int(round(MAX_DELAY_MS * 1e-3 / DEFAULT_CONTROL_PERIOD_S))
+"""Longest sensor delay in control periods (the delay line is this long: 100 periods, 10 ms at
+the default 10 kHz; at a slower ``control_rate`` it spans more time)."""
 
 SIGNALS: tuple[str, ...] = tuple(SENSED)
 PER_SIGNAL = ("gain_error", "bias", "noise_std", "delay_periods", "quant_step", "dropout_start_s", "dropout_end_s")

@@ -145,7 +145,7 @@ def test_command_chain_by_hand():
     ('seed = 1\n[[scenario]]\nname = "x"\neffects = [{kind = "warp"}]', "effects[0].kind"),
     ('[[scenario]]\nname = "x"\neffects = [{kind = "noise", signal = "q", std = 1}]', "effects[0].signal"),
     ('[[scenario]]\nname = "x"\neffects = [{kind = "noise", signal = "all", std = 1}]', "effects[0].signal"),
-    ('[[scenario]]\nname = "x"\neffects = [{kind = "delay", signal = "a", ms = 1.5}]', "delay on a"),
+    ('[[scenario]]\nname = "x"\neffects = [{kind = "delay", signal = "a", ms = 0.15}]', "delay on a"),
     ('[[scenario]]\nname = "x"\neffects = [{kind = "delay", signal = "a", ms = 3}, {kind = "control_rate", hz = 500}]',
      "delay on a"),
     ('[[scenario]]\nname = "x"\neffects = [{kind = "voltage_stuck", time_ms = 0, volts = 12}]', "effects[0].volts"),

@@ -164,7 +164,7 @@ def test_faults_need_the_semiactive_seat_and_m50_and_bad_fault_files_name_theirs
         load_study(f, text=f.read_text().replace('seat = "semiactive"', 'seat = "passive"'))
     with pytest.raises(InputError, match="m50 occupant only"):
         load_study(f, text=f.read_text().replace('seat = "semiactive"', 'seat = "semiactive"\noccupant = "f05"'))
-    _files(tmp_path, 'file = "../sets/f.toml"', fault_text=FAULTS.replace("ms = 5", "ms = 5.5"))
+    _files(tmp_path, 'file = "../sets/f.toml"', fault_text=FAULTS.replace("ms = 5", "ms = 5.55"))
     with pytest.raises(InputError, match=r"f\.toml: scenario"):
         load_study(f)
     r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)])
