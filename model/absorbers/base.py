@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar, Mapping
 
-from seattune.errors import InputError
+from seattune._registry import Registry
 from seattune.model._smooth import Switches
 from seattune.model.parameters import Parameter
 
@@ -107,22 +107,13 @@ class Absorber:
             raise ValueError(f"{where}: states {clash} are named like the coordinates, controller or energy states")
 
 
-ABSORBERS: dict[str, type[Absorber]] = {}
+ABSORBERS: Registry[Absorber] = Registry("absorber")
 """The registry: name -> absorber class."""
 
-
-def register(cls: type[Absorber]) -> type[Absorber]:
-    """Class decorator adding an absorber to :data:`ABSORBERS` (its declaration checked)."""
-    cls.check()
-    if cls.name in ABSORBERS and ABSORBERS[cls.name] is not cls:
-        raise ValueError(f"absorber {cls.name!r} registered twice")
-    ABSORBERS[cls.name] = cls
-    return cls
+register = ABSORBERS.register
+"""Class decorator adding an absorber to :data:`ABSORBERS` (its declaration checked)."""
 
 
 def get_absorber(name: str, where: str = "absorber") -> Absorber:
     """The registered absorber ``name``, or an InputError naming the choices."""
-    try:
-        return ABSORBERS[name]()
-    except (KeyError, TypeError):
-        raise InputError(where, f"{name!r}: expected one of {sorted(ABSORBERS)}") from None
+    return ABSORBERS.instance(name, where)

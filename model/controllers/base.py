@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Mapping
 
-from seattune.errors import InputError
+from seattune._registry import Registry
 from seattune.model._smooth import Switches
 from seattune.model.parameters import Parameter
 
@@ -90,22 +90,13 @@ class Controller:
             raise ValueError(f"{where}: outputs read undeclared states {missing}")
 
 
-CONTROLLERS: dict[str, type[Controller]] = {}
+CONTROLLERS: Registry[Controller] = Registry("controller")
 """The registry: name -> controller class."""
 
-
-def register(cls: type[Controller]) -> type[Controller]:
-    """Class decorator adding a controller to :data:`CONTROLLERS` (its declaration checked)."""
-    cls.check()
-    if cls.name in CONTROLLERS and CONTROLLERS[cls.name] is not cls:
-        raise ValueError(f"controller {cls.name!r} registered twice")
-    CONTROLLERS[cls.name] = cls
-    return cls
+register = CONTROLLERS.register
+"""Class decorator adding a controller to :data:`CONTROLLERS` (its declaration checked)."""
 
 
 def get_controller(name: str, where: str = "controller") -> Controller:
     """The registered controller ``name``, or an InputError naming the choices."""
-    try:
-        return CONTROLLERS[name]()
-    except (KeyError, TypeError):
-        raise InputError(where, f"{name!r}: expected one of {sorted(CONTROLLERS)}") from None
+    return CONTROLLERS.instance(name, where)
