@@ -52,6 +52,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 import casadi as ca
 import numpy as np
 
+from seattune.errors import InputError
 from seattune.model._smooth import Switches
 from seattune.model.parameters import Parameter, ParameterSet
 
@@ -203,13 +204,13 @@ def _check_z_parameters(p: Mapping[str, Any]) -> None:
     if n is None:
         raise ValueError("damper.n is structural: z_update needs a number (2), not a symbol")
     if n != 2.0:
-        raise ValueError(f"z_update supports damper.n = 2 only, got {n}")
+        raise InputError("damper.n", f"{n!r}: expected 2 (the exact z update is derived for n = 2)")
     beta, gamma, delta = (_number(p[k]) for k in ("damper.beta", "damper.gamma", "damper.delta"))
     if beta is not None and gamma is not None and not beta > abs(gamma):
-        raise ValueError(f"z_update needs damper.beta > |damper.gamma| (got beta={beta}, "
-                         f"gamma={gamma}): both hysteresis branches must saturate")
+        raise InputError("damper.beta", f"beta={beta}, gamma={gamma}: expected damper.beta > |damper.gamma| "
+                                        "(both hysteresis branches must saturate)")
     if delta is not None and not delta > 0:
-        raise ValueError(f"z_update needs damper.delta > 0, got {delta}")
+        raise InputError("damper.delta", f"{delta!r}: expected > 0")
 
 
 def _moebius(z0, T, a):
@@ -357,13 +358,13 @@ def loop_simulation(p: Mapping[str, Any] | None, amplitude_m: float, frequency_h
     tension-positive: the seat-pan receives ``-force_n``), and the states ``y_m``, ``z_m`` [m].
     """
     if not amplitude_m >= 0 or not math.isfinite(amplitude_m):
-        raise ValueError(f"amplitude must be finite and >= 0 m, got {amplitude_m}")
+        raise InputError("amplitude_m", f"{amplitude_m!r}: expected a finite amplitude >= 0 m")
     if not frequency_hz > 0 or not math.isfinite(frequency_hz):
-        raise ValueError(f"frequency must be finite and > 0 Hz, got {frequency_hz}")
+        raise InputError("frequency_hz", f"{frequency_hz!r}: expected a finite frequency > 0 Hz")
     if not dt > 0 or not math.isfinite(dt):
-        raise ValueError(f"dt must be finite and > 0 s, got {dt}")
+        raise InputError("dt", f"{dt!r}: expected a finite step > 0 s")
     if int(cycles) != cycles or cycles < 1:
-        raise ValueError(f"cycles must be a whole number >= 1, got {cycles}")
+        raise InputError("cycles", f"{cycles!r}: expected a whole number >= 1")
     values = _resolve(p)
     duration = cycles / frequency_hz
     n_steps = max(1, math.ceil(duration / dt - 1e-9))

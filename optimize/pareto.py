@@ -16,6 +16,8 @@ from typing import Sequence
 
 import numpy as np
 
+from seattune.errors import InputError
+
 
 def non_dominated(points: np.ndarray) -> np.ndarray:
     """Boolean mask of the non-dominated rows of ``points`` (minimisation in every column)."""
@@ -149,7 +151,7 @@ def attained(points: np.ndarray, x: np.ndarray, interpolation: str = "staircase"
     """The second objective the front ``points`` (minimisation) attains at first-objective levels
     ``x``; NaN below the front's first point (and, for ``linear``, beyond its last)."""
     if interpolation not in INTERPOLATIONS:
-        raise ValueError(f"interpolation {interpolation!r}: expected one of {INTERPOLATIONS}")
+        raise InputError("interpolation", f"{interpolation!r}: expected one of {INTERPOLATIONS}")
     P = _sorted_front(points)
     x = np.asarray(x, dtype=float)
     out = np.full(x.shape, np.nan)
@@ -236,7 +238,7 @@ def hypervolume_history(numbers: Sequence[int], values: np.ndarray, feasible: Se
     trials numbered below ``k * generation_size``, for k = 1, 2, ... up to the last trial: one row
     per generation. Monotone non-decreasing: each set holds the previous one."""
     if generation_size < 1:
-        raise ValueError("generation_size must be >= 1")
+        raise InputError("generation_size", f"{generation_size!r}: expected a whole number >= 1")
     numbers = np.asarray(numbers, dtype=int)
     V = np.asarray(values, dtype=float).reshape(-1, 2)
     ok = np.asarray(feasible, dtype=bool)
