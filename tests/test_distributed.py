@@ -130,7 +130,10 @@ def test_a_sigkilled_worker_leaves_no_trial_running_after_the_grace_period(tmp_p
     by_number = {t.number: t for t in trials}
     assert by_number[stale.number].state.name == "FAIL"
     retries = [t for t in trials if t.system_attrs.get("retry_history") == [stale.number]]
-    assert len(retries) == 1 and retries[0].state.name == "COMPLETE" and retries[0].params == stale.params
+    # the retry repeats every value the killed trial had drawn (a kill between two suggestions
+    # leaves the later ones undrawn; the retry draws those afresh)
+    assert len(retries) == 1 and retries[0].state.name == "COMPLETE"
+    assert stale.params and {k: retries[0].params[k] for k in stale.params} == stale.params
     # the retry takes the stale trial's place in the budget
     assert len(trials) == total + 1
     assert sum(t.state.name == "COMPLETE" for t in trials) == total
