@@ -83,7 +83,7 @@ class Variant:
 
     name: str
     sites: tuple = ()                  # model switch sites smoothed: ((site, eps), ...)
-    control_period_s: float = 1e-3
+    control_period_s: float = 1e-3  # the model's rate before issue #19: the tables' "exact" rows
     time_max_eps: float = 0.0          # > 0: log-sum-exp maxima in the criteria
     score_eps: float = 0.0             # > 0: smooth sliding scale
 

@@ -82,7 +82,10 @@ def test_recursive_and_lagrangian_occupant_agree_at_random_states(seat):
 
 @pytest.mark.slow
 def test_recursive_and_lagrangian_simulations_give_the_same_criteria():
-    opts = SimulationOptions(duration_s=0.2, jit=False)
+    # at the 1 ms control period: at 10 kHz the controller's switching turns the two
+    # formulations' round-off into single flipped decisions after about 110 ms (SN16 stroke
+    # 5.836 against 5.831 cm; docs/model.md, "Round-off and the controller's switching")
+    opts = SimulationOptions(duration_s=0.2, control_period_s=1e-3, jit=False)
     pulse = get_pulse("SN16")
     out = [compute_criteria(Simulator(build_model(ModelOptions(seat="semiactive", dynamics=d)), opts)
                             .run(pulse).timeseries).as_dict() for d in ("recursive", "lagrangian")]

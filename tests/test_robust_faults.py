@@ -112,8 +112,10 @@ def test_nominal_only_is_the_study_without_faults(tmp_path):
     plain = TuningProblem(load_study(_files(tmp_path, None))).evaluate(DESIGN)
     faulted = TuningProblem(load_study(_files(tmp_path, 'file = "../sets/f.toml"\nscenarios = ["nominal"]'))) \
         .evaluate(DESIGN)
-    assert faulted.values == pytest.approx(plain.values, rel=1e-9)
-    assert faulted.constraints == pytest.approx(plain.constraints, rel=1e-9, abs=1e-9)
+    # 1e-6, not 1e-9: at 10 kHz the fault chain's round-off flips single controller decisions
+    # (docs/model.md, "Round-off and the controller's switching"; measured 7.5e-8 here)
+    assert faulted.values == pytest.approx(plain.values, rel=1e-6)
+    assert faulted.constraints == pytest.approx(plain.constraints, rel=1e-6, abs=1e-6)
 
 
 def test_default_is_every_scenario_and_worst(tmp_path):

@@ -70,7 +70,11 @@ def test_exact_variant_objective_is_the_evaluations(tmp_path):
 
     scan = R.LineScan("studies/quickstart.toml", "SN16")
     rows = scan.run("control.Kv", [300.0], [R.variants(1.0)["exact"], R.variants(1.0)["smooth_score"]], echo=lambda s: None)
-    ev = evaluate_pulse("semiactive", {"control.Kv": 300.0}, get_pulse("SN16"), protocol=scan.study.protocol)
+    from seattune.simulation.simulator import SimulationOptions
+
+    # the benchmark's "exact" variant is the 1 ms model its committed tables were measured on
+    ev = evaluate_pulse("semiactive", {"control.Kv": 300.0}, get_pulse("SN16"), protocol=scan.study.protocol,
+                        options=SimulationOptions(control_period_s=R.Variant("exact").control_period_s))
     lim = scan.protocol.limit_sets[ev.limits]
     expected = ev.score["points"] + (0.0 if ev.score["capped"] else 0.1 * hpl_margin(ev.criteria, lim))
     assert rows["exact"][0]["objective"] == pytest.approx(expected, rel=1e-12)

@@ -15,7 +15,7 @@ from seattune.cli import cli
 from seattune.errors import InputError
 from seattune.optimize import TuningResult, export_trial, tune
 
-# five random trials of Kv on SN16, minimising capping_percent; a stroke limit of 7 cm that the
+# five random trials of Kv on SN16, minimising capping_percent; a stroke limit of 6 cm that the
 # lowest-Kv trial (the lowest objective) exceeds, so the best feasible is not the lowest value
 STUDY = """
 [study]
@@ -35,7 +35,7 @@ set = "SN16"
 
 [constraints]
 no_capping = false
-max_seatpan_stroke_cm = 7.0
+max_seatpan_stroke_cm = 6.0
 
 [[objectives]]
 kind = "capping_percent"
