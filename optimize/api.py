@@ -141,7 +141,7 @@ def tune(study, *, method: str = "blackbox", gradient_from: str | None = None,
 
     ``method``: :data:`METHODS`. The gradient options ``gradient_from`` (``differences``, the
     default, or ``smooth``), ``smoothing`` (smooth: the continuation schedule, positive eps as
-    numbers or ``"0.3,0.1"``; default 0.01), ``iterations`` (default 20) and ``jit`` (smooth:
+    numbers or ``"0.3,0.1"``; default 0.1), ``iterations`` (default 20) and ``jit`` (smooth:
     compile the reverse-mode step; default True) are refused for a black-box run, never ignored.
     ``storage``: an Optuna storage URL or journal file (default: the study's, else
     ``<results_dir>/<name>/journal.log``). ``n_trials``: the study's total (default: its

@@ -28,15 +28,20 @@ from seattune.optimize.study import StudyDefinition
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SCHEDULE = (0.01,)
-"""Smoothing levels. Measured (benchmarks/eps_scan.py): on a small problem (Kv and K_MR, SN16)
-the smooth gradient's direction agrees with central differences of the exact objective at 5 %
-steps only at eps = 0.01 (cosine 0.995; at 0.03, 0.1 and 0.3 the smooth gradient is 10^2-10^6
-times too large and points elsewhere: the tangent of the steeply smoothed switching model
-blows up); at eps >= 1 the smooth objective is smooth but biased by tenths of a point. On the
-shipped study (17 variables, 23 pulses, the paper's parameters; results/gradient/eps_scan.json)
-no level tested reaches cosine 0.9 (best: 0.53 at eps = 0.01), so the path starts there and
-relies on the exact acceptance of each level."""
+DEFAULT_SCHEDULE = (0.1,)
+"""Smoothing levels. The level must be one where the AD gradient is the smooth objective's
+derivative at all: at the 0.1 ms control period (issue 19) the smooth model's closed loop at
+eps = 0.01 (the default before) has a tangent that grows by about 1e6 from 115 ms on (the
+effective-mass hold and the profile held at the floor's velocity, switches 1e-3 m/s and
+1e-2 m/s^2 wide there), so its AD gradient is no derivative one can use: on the quickstart
+variables and SN16 + TR24 it is 1.3-1.9 times the central differences of the same smooth
+objective and 7-9 degrees off them at every step from 1e-2 down to 1e-6 of the range. At eps =
+0.1 the two agree to 0.01 degree at steps of 1e-4 to 1e-6 (benchmarks/ad_check.py,
+results/gradient/README.md; tests/test_gradient.py). The smooth objective is then biased
+against the exact one (results/gradient/line_scans), so each level is still accepted only if
+the exact objective improves. (Earlier, at the 1 ms period, on the shipped study: no level
+tested gave a smooth gradient within cosine 0.9 of the exact objective's differences,
+results/gradient/eps_scan.json.)"""
 
 
 def _distribution(v):

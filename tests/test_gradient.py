@@ -98,3 +98,41 @@ def test_the_model_with_the_smoothing_width_as_input_is_the_fixed_width_model(sn
     for ch in ("seatpan_x_m", "upper_neck_fx_n", "control_u_v"):
         np.testing.assert_allclose(b[ch], a[ch], rtol=1e-6, atol=1e-7 * np.max(np.abs(a[ch])))
     assert np.max(np.abs(c["control_u_v"] - a["control_u_v"])) > 1e-3  # the width does act
+
+
+def test_ad_gradient_is_the_derivative_of_the_smooth_objective_at_the_default_level(tmp_path):
+    """Issue 19 section 2, 'correct': at the gradient path's default level the reverse-mode
+    gradient of the smooth objective equals central differences of that same objective, to 1
+    degree and 1 % in size, at three steps (1e-6, 1e-5, 1e-4 of each variable's range).
+
+    Case: the quickstart study's four variables (control.Kv, Kp, K_MR, g_lim; log-scaled but
+    g_lim) at the paper's design, on SN16 over the full 0.4 s (the criteria's peaks and the
+    late rebound, where the tangent of the smooth model goes wrong at small eps, are all in it).
+    At eps = 0.01 (the old default) AD and differences disagree by 30-60 % in Kv and K_MR at
+    every step from 1e-4 to 1e-8: the smooth closed loop's tangent grows by 1e6 after 115 ms
+    (results/gradient/README.md)."""
+    import re
+    from pathlib import Path
+
+    from seattune.optimize._runner import paper_design
+    from seattune.optimize.gradient import DEFAULT_SCHEDULE
+    from seattune.optimize.problem import TuningProblem
+    from seattune.optimize.smooth_objective import build_smooth_objective
+
+    text = (Path(__file__).resolve().parents[1] / "studies" / "quickstart.toml").read_text()
+    f = tmp_path / "quickstart.toml"
+    f.write_text(re.sub(r'(?m)^set\s*=\s*"all"', 'set = "SN16"', text))
+    study = load_study(f)
+    problem = TuningProblem(study)
+    design = paper_design(study)
+    x = np.array([v.to_internal(design[v.name]) for v in study.variables])
+    span = np.array([v.internal_bounds[1] - v.internal_bounds[0] for v in study.variables])
+    eps = DEFAULT_SCHEDULE[0]
+    obj = build_smooth_objective(problem, x, eps, jit=False)
+    _, dJ = obj.gradient(x)
+    ad = dJ * span
+    for h in (1e-6, 1e-5, 1e-4):
+        fd = np.array([(obj.value(x + h * span * e) - obj.value(x - h * span * e)) / (2 * h) for e in np.eye(x.size)])
+        angle = np.degrees(np.arccos(np.clip(ad @ fd / (np.linalg.norm(ad) * np.linalg.norm(fd)), -1, 1)))
+        ratio = np.linalg.norm(ad) / np.linalg.norm(fd)
+        assert angle < 1.0 and abs(ratio - 1) < 0.01, (eps, h, angle, ratio, ad, fd)

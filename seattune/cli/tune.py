@@ -51,7 +51,7 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
                    "(--n-jobs processes); smooth: SLSQP on the smooth model's AD gradient per smoothing level "
                    "(on the shipped studies that gradient does not point where the exact objective goes).")
 @click.option("--smoothing", default=None,
-              help="--gradient-from smooth: smoothing continuation schedule (comma-separated eps) [default: 0.01].")
+              help="--gradient-from smooth: smoothing continuation schedule (comma-separated eps) [default: 0.1].")
 @click.option("--iterations", type=click.IntRange(min=1), default=20, show_default=True,
               help="Trust-region iterations, or SLSQP iterations per smoothing level.")
 @click.option("--jit/--no-jit", default=True, show_default=True,
