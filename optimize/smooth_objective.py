@@ -87,12 +87,17 @@ def _smooth_model(seat, controller):
 
 @functools.lru_cache(maxsize=4)
 def compiled_steps(seat: str, controller: str | None, jit: bool):
-    """(output step, control) of the smooth model, jitted with their reverse derivatives: compiled
-    once per process for every smoothing level and every study of that seat."""
+    """(output step, control) of the smooth model, compiled with their reverse derivatives for
+    every smoothing level and every study of that seat: once per machine, in the compile cache
+    (``simulation/_cache.py``, keyed by the model's structure), loaded by every later process."""
+    from seattune.simulation import _cache
+
     model = _smooth_model(seat, controller)
     step, control = build_output_step(model), model.control
     if jit:
-        step, control = _jit_with_reverse(step), _jit_with_reverse(control)
+        key = model.structure_hash()
+        step = _cache.compiled(f"smooth-output-step-{key}", step, reverse=True)
+        control = _cache.compiled(f"smooth-control-{key}", control, reverse=True)
     return step, control
 
 

@@ -129,13 +129,16 @@ def _compiler() -> str | None:
     return shutil.which("gcc") or shutil.which("cc")
 
 
-def compiled(key: str, fn: ca.Function) -> ca.Function:
+def compiled(key: str, fn: ca.Function, *, reverse: bool = False) -> ca.Function:
     """``fn`` compiled to native code; loaded from the cache when a verified entry for ``key``
-    and its graph exists, else compiled and cached."""
+    and its graph exists, else compiled and cached. ``reverse``: the library also holds the
+    reverse derivative (``adj1_<name>``, which CasADi's ``external`` finds and uses for every
+    adjoint sweep through ``fn``; the gradient path's reverse mode), so a second process loads
+    the function and its derivative instead of compiling them again."""
     if not compiler_available():
         log.warning("no C compiler found: running %s in CasADi's virtual machine (slower)", fn.name())
         return fn
-    blob = key + fn.serialize() + ca.__version__ + " ".join(JIT_FLAGS) + cpu_signature()
+    blob = key + fn.serialize() + ca.__version__ + " ".join(JIT_FLAGS) + cpu_signature() + ("+adj1" if reverse else "")
     folder = cache_dir()
     stem = f"{fn.name()}-{hashlib.sha256(blob.encode()).hexdigest()[:20]}"
     index = folder / f"{stem}.json"
@@ -143,7 +146,7 @@ def compiled(key: str, fn: ca.Function) -> ca.Function:
     if loaded is not None:
         return loaded
     log.info("compiling %s (%d instructions); cached in %s", fn.name(), fn.n_instructions(), index)
-    library = _build(fn, folder, stem)
+    library = _build(fn, folder, stem, reverse)
     return ca.external(fn.name(), str(library))
 
 
@@ -176,16 +179,18 @@ def _load(index: Path, name: str) -> ca.Function | None:
         return None
 
 
-def _build(fn: ca.Function, folder: Path, stem: str) -> Path:
+def _build(fn: ca.Function, folder: Path, stem: str, reverse: bool = False) -> Path:
     """Compile ``fn`` (CSE on its SX graph, CasADi's generated C, the gcc commands of CasADi's
     shell compiler) into ``folder``: the library under a name holding its SHA-256, written
-    atomically, then its index."""
+    atomically, then its index. ``reverse``: with the reverse derivative beside it."""
     sx_in = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     sx_fn = ca.Function(fn.name(), sx_in, fn.call(sx_in), fn.name_in(), fn.name_out(), {"cse": True})
     folder.mkdir(mode=0o700, parents=True, exist_ok=True)  # removed since it was checked
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as scratch:
         gen = ca.CodeGenerator(f"seattune_{fn.name()}", {"prefix": "jit"})
         gen.add(sx_fn)
+        if reverse:
+            gen.add(sx_fn.reverse(1))
         source = gen.generate(scratch + os.sep)
         flags = JIT_FLAGS
         try:

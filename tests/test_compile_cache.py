@@ -286,3 +286,48 @@ def test_simulate_with_seattune_cache_a_file(tmp_path):
     assert json.loads((tmp_path / "work" / "out" / "criteria.json").read_text())
     assert os.listdir(tmp_path / "work") == ["out"] and os.listdir(tmp_path / "tmp") == []
 
+
+
+REVERSE_CHILD = r"""
+import json, logging, casadi as ca
+logging.basicConfig(level=logging.INFO)
+from seattune.simulation import _cache
+x = ca.SX.sym("x", 2)
+f = ca.Function("tinyrev", [x], [ca.vertcat(ca.sin(x[0]) * x[1], x[1])], ["x"], ["y"])
+g = _cache.compiled("tinyrev-test", f, reverse=True)
+X = ca.MX.sym("X", 2)
+Y = g.mapaccum("acc", 3)(X)  # three steps: x0' = sin(x0) x1 three times, x1 kept
+J = ca.Function("J", [X], [ca.jacobian(ca.vertcat(Y[0, -1], ca.sum2(Y[0, :])), X)])
+print(json.dumps({"jac": J([0.3, 0.9]).full().tolist()}))
+"""
+
+
+def test_the_smooth_gradients_compiled_step_and_its_reverse_are_cached_across_processes(box):
+    """The gradient path's compiled functions carry their reverse derivative in the cached
+    library (``compiled(..., reverse=True)``): the first process compiles, the second loads it
+    (no 'compiling' line) and takes reverse-mode Jacobians through a mapaccum from it, equal to
+    the analytic ones."""
+    env = {**os.environ, "HOME": str(box["home"]), "TMPDIR": str(box["tmp"]), _cache.CACHE_ENV: str(box["cache"])}
+
+    def child():
+        done = subprocess.run([sys.executable, "-c", REVERSE_CHILD], cwd=box["work"], env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return np.array(json.loads(done.stdout.strip().splitlines()[-1])["jac"]), done.stderr
+
+    first, log1 = child()
+    second, log2 = child()
+    assert "compiling tinyrev" in log1 and "compiling" not in log2, (log1, log2)
+    x0, x1 = 0.3, 0.9
+    xs = [x0]
+    for _ in range(3):
+        xs.append(np.sin(xs[-1]) * x1)
+    d0 = [1.0]  # d x_k / d x0 and d x_k / d x1 by the chain rule
+    d1 = [0.0]
+    for k in range(3):
+        d0.append(np.cos(xs[k]) * x1 * d0[-1])
+        d1.append(np.cos(xs[k]) * x1 * d1[-1] + np.sin(xs[k]))
+    expected = np.array([[d0[3], d1[3]], [sum(d0[1:]), sum(d1[1:])]])
+    np.testing.assert_allclose(first, expected, rtol=1e-12)
+    np.testing.assert_allclose(second, expected, rtol=1e-12)
+    assert sorted(Path(n).suffix for n in os.listdir(box["cache"])) == [".json", ".so"]
