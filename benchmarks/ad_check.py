@@ -1,4 +1,4 @@
-"""Is the smooth objective's AD gradient its derivative? AD against central differences of the
+r"""Is the smooth objective's AD gradient its derivative? AD against central differences of the
 SAME smooth objective.
 
 For a study (default: studies/quickstart.toml, its variables in internal coordinates, log10 for

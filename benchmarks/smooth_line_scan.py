@@ -1,4 +1,4 @@
-"""Is the smooth objective faithful to the exact one? Line scans of both through the paper's design.
+r"""Is the smooth objective faithful to the exact one? Line scans of both through the paper's design.
 
 For a study (default: studies/quickstart.toml) at the paper's design, on a pulse set
 (``--pulses``, replacing the study's): along one variable (``--param``, log-spaced from
