@@ -150,7 +150,6 @@ _ROBUSTNESS_DIRECTION = {("score", "worst"): "maximize", ("score", "spread"): "m
 WEIGHTINGS = ("uniform", "delta_v_frequency")
 MARGINS = ("hpl", "capping")
 DEFAULT_MARGIN_WEIGHT = 0.1
-DEFAULT_PROTOCOL_NAME = DEFAULT_PROTOCOL
 DEFAULT_DURATION_S = 0.4
 """The simulated record per pulse (s): seattune.simulation.simulator.SimulationOptions.duration_s."""
 AGGREGATES = ("worst", "mean")
@@ -237,7 +236,7 @@ class StudyDefinition:
     fixed: Mapping[str, float]
     variables: tuple[DesignVariable, ...]
     file_sha256: str
-    protocol: str = DEFAULT_PROTOCOL_NAME
+    protocol: str = DEFAULT_PROTOCOL
     """``[scoring] protocol``: a packaged protocol name or the resolved path of a protocol file."""
     text: str = ""                       # the file's text, as read
     controller: str | None = None
@@ -289,7 +288,7 @@ def _unknown(table: Mapping, allowed: set, where: str) -> None:
         raise InputError(where, f"unknown keys {sorted(extra)}; expected some of {sorted(allowed)}")
 
 
-def capped_criteria(protocol: str = DEFAULT_PROTOCOL_NAME) -> tuple[str, ...]:
+def capped_criteria(protocol: str = DEFAULT_PROTOCOL) -> tuple[str, ...]:
     """The criteria that have a capping limit in the protocol's limit sets (the ones a
     ``capping_percent`` objective can weight; a joint cap as its name, e.g. ``T1a&HrCt``)."""
     from seattune.scoring.euroncap import load_protocol
@@ -308,7 +307,7 @@ def _protocol(data: Mapping, path: Path, w: str) -> str:
 
     scoring = _get(data, "scoring", dict, w, {})
     _unknown(scoring, {"protocol"}, f"{w}: scoring")
-    name = _get(scoring, "protocol", str, f"{w}: scoring", DEFAULT_PROTOCOL_NAME)
+    name = _get(scoring, "protocol", str, f"{w}: scoring", DEFAULT_PROTOCOL)
     if name not in available_protocols():
         if not (name.endswith(".toml") or "/" in name):
             raise InputError(f"{w}: scoring.protocol", f"{name!r}: expected a packaged protocol "
@@ -554,7 +553,7 @@ def _faults(data: Mapping, path: Path, w: str, seat: str, occupants: tuple[str, 
     return FaultSpec(scenarios, aggregate, str(file.resolve()), fault_text)
 
 
-def _objective(o: Any, where: str, protocol: str = DEFAULT_PROTOCOL_NAME) -> Objective:
+def _objective(o: Any, where: str, protocol: str = DEFAULT_PROTOCOL) -> Objective:
     if not isinstance(o, dict):
         raise InputError(where, f"{o!r}: expected a table")
     kind = _get(o, "kind", str, where, required=True)
