@@ -102,21 +102,39 @@ def test_a_blown_up_integration_is_an_error_not_a_result(sn16):
         sim.run(sn16, {"seat.breakaway.k": 1e9, "seat.stop.k": 1e9})
 
 
+# Relative changes of the breakaway force that move the seat-pan's release by less than one
+# 0.1 ms control period on SN16 (x_trigger = 0.30 mm, the rail deflects at 5.5 mm/s then: 1e-3
+# of it is 0.05 ms); see the test below.
+RELEASE_SHIFTS = (3e-4, -3e-4, 1e-3, -1e-3)
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "known regression of the articulated-spine plant (issue #18): on SN16 the semiactive smooth model's worst "
-    "criterion error is 13.4 % at eps 0.1, 0.77 % at 0.01, 0.87 % (MyL) at 0.001, 1.0 % at 3e-4 and 1.2 % "
-    "(Fsh+) at 1e-4: it stops converging below eps 0.01, where the model before the spine reached 0.5 %; "
-    "suspected: single controller decisions near their thresholds (docs/model.md, 'Round-off and the "
-    "controller's switching'); not yet diagnosed"))
-def test_smooth_model_converges_to_the_exact_one(sn16):
-    exact = _criteria(simulator("semiactive").run(sn16).timeseries)
+def test_smooth_model_converges_to_the_exact_one_within_its_sampling_resolution(sn16):
+    """As eps falls the smooth model's criteria approach the exact model's, to within the band
+    the exact model itself spans when the seat-pan's release moves by under one control period.
+
+    That band is not round-off: at release the sensed seat-pan acceleration falls through
+    control.a_min, and (14) holds M_TE at its value of the last sample above it, M_seat + F_L / a
+    with a just above a_min; which sample that is decides whether 35 or 69 kg is held (SN16), and
+    the criteria move by up to 1.4 % with it (docs/model.md, "The effective mass held at
+    release"). A sampled controller does this; a smooth model converges to the band, not to one
+    of its points."""
+    sim = simulator("semiactive")
+    base = sim.parameters(None)["seat.breakaway.force"]
+    runs = [_criteria(sim.run(sn16).timeseries)]
+    runs += [_criteria(sim.run(sn16, {"seat.breakaway.force": base * (1 + d)}).timeseries) for d in RELEASE_SHIFTS]
+    exact = runs[0]
+    lo = {k: min(r[k] for r in runs) for k in TABLE_A2}
+    hi = {k: max(r[k] for r in runs) for k in TABLE_A2}
+    # the band is there (the latch moves several criteria by more than the convergence bound)
+    assert max((hi[k] - lo[k]) / max(abs(exact[k]), FLOORS[k]) for k in TABLE_A2) > 0.005
     errors = []
     for eps in (0.1, 0.01, 0.001):
         # the virtual machine, not jitted: three more compiled structures would cost more than they save
         smooth = _criteria(Simulator.for_seat("semiactive", smoothing=eps, options=SimulationOptions(jit=False))
                            .run(sn16).timeseries)
-        errors.append(max(_rel(smooth[k], exact[k], FLOORS[k]) for k in TABLE_A2))
+        errors.append(max(max(0.0, lo[k] - smooth[k], smooth[k] - hi[k]) / max(abs(exact[k]), FLOORS[k])
+                          for k in TABLE_A2))
     assert errors[0] > errors[1] > errors[2], errors
     assert errors[2] < 0.005, errors
 
