@@ -202,7 +202,7 @@ class FrontComparison:
 def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] | None = None,
                    interpolation: str = "staircase", generation_size: int | None = None,
                    paper_designs: bool = True, storage: str | None = None,
-                   results_dir: str | Path | None = None) -> FrontComparison:
+                   results_dir: str | Path | None = None, max_trials: int | None = None) -> FrontComparison:
     """Compare the fronts of ``studies`` that share two objectives (e.g. passive vs semiactive).
 
     Each study is a study file (``.toml``) or a study name, read from its storage (``storage``,
@@ -216,6 +216,9 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
     ``paper_designs``: evaluate the paper's designs of the studies' seats (a simulation per seat),
     or take them from front files. The passive study's front is the baseline and the semiactive
     one's the candidate; with two studies of other seats, the first given against the second.
+    ``max_trials``: read only each study's trials numbered below it (equal budgets for studies
+    that ran longer; with one worker a study's first N trials are a run of N trials); studies
+    read from their storage only.
 
     Raises :class:`~seattune.errors.InputError` naming the study whose objectives are not two or
     differ from the first study's, or ``reference`` where it is not two finite numbers or the
@@ -249,7 +252,9 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
     if generation_size is not None and (isinstance(generation_size, bool) or not isinstance(generation_size, int)
                                         or generation_size < 1):
         raise InputError("generation_size", f"{generation_size!r}: expected a whole number >= 1")
-    read = [_read(str(spec), storage, results_dir) for spec in studies]
+    if max_trials is not None and (isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 1):
+        raise InputError("max_trials", f"{max_trials!r}: expected a whole number >= 1")
+    read = [_read(str(spec), storage, results_dir, max_trials) for spec in studies]
     names, directions = read[0]["objectives"], read[0]["directions"]
     for r in read[1:]:
         if r["objectives"] != names or r["directions"] != directions:
@@ -269,12 +274,15 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
 
 # --- reading the studies ---------------------------------------------------------------------
 
-def _read(spec: str, storage, results_dir) -> dict:
+def _read(spec: str, storage, results_dir, max_trials: int | None = None) -> dict:
     """A study's name, objectives, directions and feasible non-dominated front, from a front
-    file or from its storage."""
+    file or from its storage (its trials numbered below ``max_trials``, if given)."""
     from seattune.optimize.pareto import non_dominated, to_minimisation
 
     if is_front_file(spec):  # a front written by an earlier run: no journal needed
+        if max_trials is not None:
+            raise InputError(spec, "is a front file, which keeps only its front: a trial budget (max_trials) "
+                                   "needs the study's storage")
         rec = read_front_file(spec)
         front = sorted(rec.front, key=lambda t: t.values[0])
         return {"name": rec.name, "objectives": rec.objectives, "directions": rec.directions, "recorded": rec,
@@ -288,6 +296,8 @@ def _read(spec: str, storage, results_dir) -> dict:
         raise InputError(name, f"has {len(ostudy.directions)} objectives; a front needs 2")
     directions = [d.name.lower() for d in ostudy.directions]
     feas = feasible_complete(ostudy)
+    kept = (lambda t: True) if max_trials is None else (lambda t: t.number < max_trials)
+    feas = [t for t in feas if kept(t)]
     vals = np.array([t.values for t in feas]) if feas else np.zeros((0, 2))
     mask = non_dominated(to_minimisation(vals, directions)) if len(vals) else np.zeros(0, dtype=bool)
     front = sorted([FrontTrial(t.number, (v[0], v[1]), t.params, t.user_attrs)
@@ -295,7 +305,7 @@ def _read(spec: str, storage, results_dir) -> dict:
     return {"name": name, "objectives": ostudy.user_attrs.get("objectives"), "directions": directions,
             "recorded": None, "definition": definition, "seat": definition.seat if definition else None,
             "front": front, "variables": sorted(front[0].params) if front else [], "source": spec,
-            "complete": [t for t in ostudy.get_trials(deepcopy=False) if t.values is not None]}
+            "complete": [t for t in ostudy.get_trials(deepcopy=False) if t.values is not None and kept(t)]}
 
 
 def _reference(reference, names) -> tuple[list[float], list[str]]:

@@ -249,8 +249,7 @@ def test_gradient_result_is_reevaluated_exactly_into_the_same_study(tmp_path):
     assert again == last.values[0]  # the stored value is the exact model's
 
 
-def test_pareto_command_overlays_fronts_with_hypervolumes(tmp_path):
-    two = """
+PARETO_STUDY = """
 [study]
 name = "{name}"
 seat = "{seat}"
@@ -285,11 +284,14 @@ lower = {lo}
 upper = {hi}
 log = true
 """
+
+
+def test_pareto_command_overlays_fronts_with_hypervolumes(tmp_path):
     files = []
     for name, seat, var, lo, hi in (("pp", "passive", "seat.kelvin.c", 500.0, 8000.0),
                                     ("ps", "semiactive", "control.Kv", 100.0, 400.0)):
         f = tmp_path / f"{name}.toml"
-        f.write_text(two.format(name=name, seat=seat, var=var, lo=lo, hi=hi))
+        f.write_text(PARETO_STUDY.format(name=name, seat=seat, var=var, lo=lo, hi=hi))
         assert CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path)]).exit_code == 0
         files.append(str(f))
     out = tmp_path / "pareto"
@@ -315,6 +317,31 @@ log = true
     again = json.loads((out / "summary.json").read_text())
     assert again["reference_point"] == [1e4, 1e4] and not again["paper_designs"]
     assert all(again["studies"][n]["hypervolume"] > summary["studies"][n]["hypervolume"] for n in ("pp", "ps"))
+
+
+def test_pareto_max_trials_reads_the_first_trials_of_each_study(tmp_path):
+    """compare_fronts(max_trials=N) is the analysis of each study's trials numbered below N: its
+    hypervolume is that of those trials' feasible values, computed here from the storage, and a
+    front file (which keeps only its front) refuses a budget."""
+    from seattune.optimize import compare_fronts
+    from seattune.optimize._store import open_study
+    from seattune.optimize.pareto import REFERENCE_POINTS
+
+    study = tmp_path / "pp.toml"
+    study.write_text(PARETO_STUDY.format(name="pp", seat="passive", var="seat.kelvin.c", lo=500.0, hi=8000.0)
+                     .replace("n_trials = 3", "n_trials = 6"))
+    assert CliRunner().invoke(cli, ["tune", str(study), "--results", str(tmp_path)]).exit_code == 0
+    trials = [t for t in open_study(str(study), storage=None, results_dir=tmp_path)[0].trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(trials) == 6
+    ref = [REFERENCE_POINTS["weighted_capping_percent"][0], REFERENCE_POINTS["packaging_seatback_top_cm"][0]]
+    for n in (2, 4, 6):
+        first = np.array([t.values for t in trials if t.number < n and t.user_attrs["feasible"]])
+        fc = compare_fronts([str(study)], results_dir=tmp_path, paper_designs=False, max_trials=n)
+        assert fc.studies["pp"].trials == n
+        assert fc.studies["pp"].hypervolume == pytest.approx(hypervolume_2d(first[non_dominated(first)], ref), rel=1e-12)
+    fc.write(tmp_path / "out")
+    with pytest.raises(InputError, match="front file"):
+        compare_fronts([str(tmp_path / "out" / "pp_front.csv")], paper_designs=False, max_trials=3)
 
 
 def test_pareto_figure_names_objectives_with_units_and_direction():

@@ -30,11 +30,15 @@ from seattune.optimize.front_comparison import OPTUNA_NSGA_POPULATION
 @click.option("--generation-size", type=click.IntRange(min=1), default=None,
               help="Trials per generation for the hypervolume history (default: the study's "
                    f"population_size, else {OPTUNA_NSGA_POPULATION}, Optuna's NSGA default).")
+@click.option("--max-trials", type=click.IntRange(min=1), default=None,
+              help="Read only each study's trials numbered below this (equal budgets for studies that ran "
+                   "longer); studies read from their storage only.")
 @click.option("--no-paper-designs", is_flag=True,
               help="Do not evaluate the paper's two designs (default passive and semiactive seats).")
 @STORAGE
 @RESULTS
-def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper_designs, storage, results_dir):
+def pareto(studies, out_dir, reference, interpolation, generation_size, max_trials, no_paper_designs, storage,
+           results_dir):
     """Compare the fronts of studies that share two objectives (e.g. passive vs semiactive).
 
     Each STUDY is a study file (.toml) or name, read from its storage, or a front file
@@ -47,7 +51,7 @@ def pareto(studies, out_dir, reference, interpolation, generation_size, no_paper
     try:
         result = compare_fronts(studies, reference=_reference_point(reference), interpolation=interpolation,
                                 generation_size=generation_size, paper_designs=not no_paper_designs,
-                                storage=storage, results_dir=results_dir)
+                                storage=storage, results_dir=results_dir, max_trials=max_trials)
     except InputError as exc:
         if exc.where != "reference":
             raise

@@ -1,0 +1,223 @@
+r"""The passive front against the semiactive front over seeds: each seat's NSGA-II study run once per
+seed at an equal trial budget, one worker per study (so a seed's trials do not depend on the
+machine's load), two studies side by side; then per seed the analysis of ``seattune pareto``
+(:func:`seattune.optimize.compare_fronts`) on the first ``--trials`` trials of each, and over
+the seeds the hypervolume's mean and spread, the convergence rule per run, the front-against-front
+medians per seed and the verdict those numbers give.
+
+Writes to ``--out``: ``seed-<S>/`` (what ``seattune pareto --out`` writes for that seed: the front
+files, ``summary.json``, ``hypervolume_history.csv`` and the figures, so each seed re-analyses
+without the journals), ``seeds.csv`` (a row per seed and study), ``comparison.csv`` (a row per
+seed: the front-against-front medians), ``summary.json`` and ``fronts_over_seeds.png``.
+The committed result (``results/pareto/seeds/``), from the repository root:
+
+    python -m seattune.benchmarks.pareto_seeds --runs /tmp/pareto_seeds --seeds 31,32,33 --trials 720 \
+        --run --out results/pareto/seeds
+
+``--run`` runs the missing studies first (``seattune tune STUDY --seed S --n-trials N --results
+RUNS/seed-S``; a study already there resumes); without it only the analysis runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_STUDIES = (ROOT / "studies" / "pareto_passive.toml", ROOT / "studies" / "pareto_semiactive_recliner.toml")
+SEED_COLUMNS = ("seed", "study", "seat", "trials", "feasible_front_size", "hypervolume", "converged",
+                "hypervolume_change_last_3_generations", "converged_since_generation", "complete_generations")
+COMPARISON_COLUMNS = ("seed", "baseline", "candidate", "median_saving_at_equal_neck_cm",
+                      "median_saving_at_equal_neck_percent", "neck_overlap_low", "neck_overlap_high",
+                      "median_gain_at_equal_packaging_capping_percent", "median_gain_at_equal_packaging_percent",
+                      "packaging_overlap_low_cm", "packaging_overlap_high_cm", "hypervolume_difference")
+
+
+def run_studies(studies, seeds, trials: int, runs: Path) -> list[dict]:
+    """Each seed's studies side by side (one worker each, under ``nice``), one seed after
+    another; returns a record per run (seconds, load average before and after)."""
+    log = []
+    for seed in seeds:
+        folder = runs / f"seed-{seed}"
+        folder.mkdir(parents=True, exist_ok=True)
+        load, t0 = os.getloadavg()[0], time.perf_counter()
+        procs = [(s, subprocess.Popen(["nice", sys.executable, "-m", "seattune.cli", "--quiet", "tune", str(s),
+                                       "--seed", str(seed), "--n-trials", str(trials), "--results", str(folder)],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+                 for s in studies]
+        for study, p in procs:
+            _, err = p.communicate()
+            if p.returncode != 0:
+                raise RuntimeError(f"seattune tune {study} --seed {seed}: exit status {p.returncode}: {err.strip()[-2000:]}")
+        log.append({"seed": seed, "duration_s": round(time.perf_counter() - t0, 1), "load_avg_before": load,
+                    "load_avg_after": os.getloadavg()[0]})
+        print(json.dumps(log[-1]), flush=True)
+    return log
+
+
+def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
+    """Per seed ``compare_fronts`` on the first ``trials`` trials (written to ``out/seed-S``), then
+    the table, the summary and the figure over the seeds."""
+    from seattune import _io
+    from seattune.optimize import compare_fronts
+
+    per_seed = {}
+    for i, seed in enumerate(seeds):
+        fc = compare_fronts([str(s) for s in studies], results_dir=runs / f"seed-{seed}", max_trials=trials,
+                            paper_designs=(i == 0))  # the paper's designs do not depend on the seed
+        fc.write(out / f"seed-{seed}")
+        per_seed[seed] = fc
+    rows = [{"seed": seed, "study": name, "seat": s.seat, "trials": s.trials, "feasible_front_size": len(s.front),
+             "hypervolume": s.hypervolume, "converged": s.convergence.converged,
+             "hypervolume_change_last_3_generations": s.convergence.change,
+             "converged_since_generation": s.convergence.since_generation,
+             "complete_generations": s.convergence.complete_generations}
+            for seed, fc in per_seed.items() for name, s in fc.studies.items()]
+    comparisons = [_comparison_row(seed, fc) for seed, fc in per_seed.items()]
+    _io.write_csv(out / "seeds.csv", list(SEED_COLUMNS), [[r[c] for c in SEED_COLUMNS] for r in rows])
+    _io.write_csv(out / "comparison.csv", list(COMPARISON_COLUMNS), [[r[c] for c in COMPARISON_COLUMNS] for r in comparisons])
+    summary = summarise(rows, comparisons, trials)
+    first = per_seed[seeds[0]]
+    summary["paper_designs"] = {k: list(p.values) for k, p in first.paper_designs.items()}
+    summary["paper_designs_feasible"] = {k: bool(p.feasibility["feasible"]) for k, p in first.paper_designs.items()}
+    _io.write_json(out / "summary.json", summary)
+    _io.save_figure(figure(per_seed, summary), out / "fronts_over_seeds.png", dpi=120)
+    return summary
+
+
+def _comparison_row(seed, fc) -> dict:
+    c = fc.comparison
+    a, b = c["at_equal_first"], c["at_equal_second"]
+
+    def med(part, key):
+        return part["median"][key] if part["median"] else None
+
+    hv = {s.seat: s.hypervolume for s in fc.studies.values()}
+    return {"seed": seed, "baseline": c["baseline"], "candidate": c["candidate"],
+            "median_saving_at_equal_neck_cm": med(a, "improvement_median"),
+            "median_saving_at_equal_neck_percent": med(a, "improvement_percent"),
+            "neck_overlap_low": a["overlap"][0] if a["overlap"] else None,
+            "neck_overlap_high": a["overlap"][1] if a["overlap"] else None,
+            "median_gain_at_equal_packaging_capping_percent": med(b, "improvement_median"),
+            "median_gain_at_equal_packaging_percent": med(b, "improvement_percent"),
+            "packaging_overlap_low_cm": b["overlap"][0] if b["overlap"] else None,
+            "packaging_overlap_high_cm": b["overlap"][1] if b["overlap"] else None,
+            "hypervolume_difference": hv.get("semiactive", float("nan")) - hv.get("passive", float("nan"))}
+
+
+def _spread(xs) -> dict:
+    xs = [float(x) for x in xs if x is not None]
+    if not xs:
+        return {"n": 0}
+    return {"n": len(xs), "mean": statistics.fmean(xs), "std": statistics.stdev(xs) if len(xs) > 1 else 0.0,
+            "median": statistics.median(xs), "min": min(xs), "max": max(xs)}
+
+
+def summarise(rows: list[dict], comparisons: list[dict], trials: int) -> dict:
+    """Per study the hypervolume over seeds (mean, sample standard deviation, median, range) and
+    how many runs meet the convergence rule; per seed pair the differences; and the verdict:
+    the semiactive front is called better (worse) only if its hypervolume is higher (lower) on
+    every seed and the mean difference exceeds the sum of the two studies' standard deviations;
+    otherwise the seeds do not separate the seats."""
+    studies = {}
+    for r in rows:
+        s = studies.setdefault(r["study"], {"seat": r["seat"], "seeds": [], "hypervolume": [], "converged": 0})
+        s["seeds"].append(r["seed"])
+        s["hypervolume"].append(r["hypervolume"])
+        s["converged"] += bool(r["converged"])
+    for s in studies.values():
+        s["hypervolume_over_seeds"] = _spread(s.pop("hypervolume"))
+    diff = [c["hypervolume_difference"] for c in comparisons]
+    by_seat = {s["seat"]: s for s in studies.values()}
+    verdict = "no verdict: a passive and a semiactive study are needed"
+    if {"passive", "semiactive"} <= set(by_seat):
+        p, q = by_seat["passive"]["hypervolume_over_seeds"], by_seat["semiactive"]["hypervolume_over_seeds"]
+        gap, noise = q["mean"] - p["mean"], p["std"] + q["std"]
+        if all(d > 0 for d in diff) and gap > noise:
+            verdict = "semiactive better"
+        elif all(d < 0 for d in diff) and -gap > noise:
+            verdict = "passive better"
+        else:
+            verdict = "not separated by the seeds"
+        verdict = (f"{verdict}: semiactive hypervolume {q['mean']:.1f} +/- {q['std']:.1f} against passive "
+                   f"{p['mean']:.1f} +/- {p['std']:.1f} (mean +/- standard deviation over {len(diff)} seeds, "
+                   f"{trials} trials each); semiactive higher on {sum(d > 0 for d in diff)} of {len(diff)} seeds")
+    return {"trials_per_study": trials, "studies": studies,
+            "hypervolume_difference_semiactive_minus_passive": _spread(diff),
+            "median_saving_at_equal_neck_cm": _spread(c["median_saving_at_equal_neck_cm"] for c in comparisons),
+            "median_gain_at_equal_packaging_capping_percent":
+                _spread(c["median_gain_at_equal_packaging_capping_percent"] for c in comparisons),
+            "verdict_rule": summarise.__doc__.split("the verdict:")[1].strip().replace("\n    ", " "),
+            "verdict": verdict}
+
+
+def figure(per_seed: dict, summary: dict):
+    """Left: every seed's feasible front of each seat as an attainment staircase (passive blue,
+    semiactive orange, one line style per seed), the paper's designs as markers. Right: the
+    hypervolume per generation, the same lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from seattune.optimize.front_plots import objective_axis_label
+
+    colours = {"passive": "tab:blue", "semiactive": "tab:orange"}
+    styles = ["-", "--", ":", "-."]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    any_fc = next(iter(per_seed.values()))
+    names, directions = list(any_fc.objectives), list(any_fc.directions)
+    for k, (seed, fc) in enumerate(per_seed.items()):
+        for s in fc.studies.values():
+            P = np.array(sorted(t.values for t in s.front))
+            if len(P):
+                ax.step(P[:, 0], P[:, 1], where="post", color=colours.get(s.seat, "k"), ls=styles[k % 4], lw=1.2,
+                        label=f"{s.seat}, seed {seed}")
+            h = [g["hypervolume"] for g in s.history]
+            bx.plot(range(1, len(h) + 1), h, color=colours.get(s.seat, "k"), ls=styles[k % 4], lw=1.2,
+                    label=f"{s.seat}, seed {seed}")
+    for label, point in any_fc.paper_designs.items():
+        feasible = point.feasibility["feasible"]
+        ax.plot(*point.values, "s" if "passive" in label else "D", mfc="k" if feasible else "none", mec="k",
+                label=label + ("" if feasible else " (infeasible)"))
+    ax.set_xlabel(objective_axis_label(names[0], directions[0]))
+    ax.set_ylabel(objective_axis_label(names[1], directions[1]))
+    ax.set_title("feasible fronts per seed", fontsize=10)
+    ax.legend(fontsize=7, ncol=2)
+    bx.set_xlabel(f"generation ({any_fc.studies[next(iter(any_fc.studies))].generation_size} trials)")
+    bx.set_ylabel("hypervolume (% of capping x cm, fixed reference)")
+    bx.set_title(summary["verdict"].split(":")[0], fontsize=10)
+    bx.legend(fontsize=7, ncol=2)
+    fig.suptitle(f"passive against semiactive (same recliner freedom), {summary['trials_per_study']} trials "
+                 "per study and seed, 1 worker each", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--studies", nargs=2, type=Path, default=list(DEFAULT_STUDIES),
+                    help="the passive and the semiactive study files")
+    ap.add_argument("--seeds", default="31,32,33", help="comma-separated sampler seeds")
+    ap.add_argument("--trials", type=int, default=720, help="trials per study and seed (equal budgets)")
+    ap.add_argument("--runs", type=Path, required=True, help="folder of the runs' journals, one seed-<S> folder a seed")
+    ap.add_argument("--run", action="store_true", help="run (or resume) the studies first")
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    if args.run:
+        run_studies(args.studies, seeds, args.trials, args.runs)
+    summary = analyse(args.studies, seeds, args.trials, args.runs, args.out)
+    print(json.dumps({k: summary[k] for k in ("studies", "hypervolume_difference_semiactive_minus_passive",
+                                              "verdict")}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
