@@ -5,7 +5,9 @@ variable z is an ordinary state driven by its literal equation (2) (no exact upd
 step size is chosen by the error control of SUNDIALS' CVODES at tight tolerances, and the pulse
 enters as a piecewise-linear interpolant of time. The controller is sampled exactly as in the
 fixed-step simulation (zero-order hold at the control instants), so the integration restarts
-at each control instant. Used by the accuracy tests and the benchmark; too slow for tuning.
+at each control instant; a seat without a controller (its control step is the identity) is
+integrated in one pass, without the restarts. Used by the accuracy tests and the benchmark; too
+slow for tuning.
 """
 
 from __future__ import annotations
@@ -34,17 +36,23 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
     # time as a state so the interpolant sees the absolute time in each interval
     tau = ca.MX.sym("tau")
     dae = {"x": ca.vertcat(x, tau), "ode": ca.vertcat(ca.substitute(xdot, t, tau), 1)}
+    opts_cvodes = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
+    label = f"cvodes reference, {model.options.seat} seat, pulse {pulse.name}"
+    if model.options.controller is None:  # nothing is sampled: one pass over the whole record
+        n = int(round(opts.duration_s / h))
+        F = ca.integrator("ref", "cvodes", dae, 0.0, (np.arange(1, n + 1) * h).tolist(), opts_cvodes)
+        x0 = np.asarray(model.initial_state(), dtype=float)
+        X = np.hstack([x0[:, None], np.asarray(F(x0=np.concatenate([x0, [0.0]]))["xf"])[:-1]])
+        return timeseries_from_states(model, p, X, pulse, h, label)
     out_per_ctrl = int(round(opts.control_period_s / h))
     grid_local = np.arange(1, out_per_ctrl + 1) * h
-    F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local.tolist(),
-                      {"reltol": rtol, "abstol": atol, "max_num_steps": 200000})
+    F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local.tolist(), opts_cvodes)
 
     def period(state, tk):
         return np.asarray(F(x0=np.concatenate([state, [tk]]))["xf"])[:-1]
 
     X = integrate_by_control_period(model, p, pulse, opts, h, period)
-    return timeseries_from_states(model, p, X, pulse, h,
-                                  f"cvodes reference, {model.options.seat} seat, pulse {pulse.name}")
+    return timeseries_from_states(model, p, X, pulse, h, label)
 
 
 def integrate_by_control_period(model, p, pulse, opts, h: float, period) -> np.ndarray:

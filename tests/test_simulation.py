@@ -62,7 +62,7 @@ def test_halving_the_step_changes_no_criterion_by_more_than_1_percent(seat, puls
 @pytest.mark.slow
 @pytest.mark.parametrize("seat", SEATS)
 @pytest.mark.parametrize("pulse_name", ["sn16", "tr24"])
-def test_variable_step_reference_agrees_within_2_percent(seat, pulse_name, request):
+def test_variable_step_reference_agrees_with_the_fixed_step_scheme(seat, pulse_name, request):
     """cvodes (BDF, literal Bouc-Wen z equation, rtol 1e-7, atol 1e-8) against the fixed-step scheme."""
     from seattune.simulation.reference import reference_timeseries
 
@@ -72,8 +72,9 @@ def test_variable_step_reference_agrees_within_2_percent(seat, pulse_name, reque
     ref = compute_criteria(reference_timeseries(sim, pulse, rtol=1e-7, atol=1e-8)).as_dict()
     errors = {k: _rel(ours[k], ref[k], FLOORS[k]) for k in TABLE_A2}
     # the semiactive seat's bang-bang decisions (see above): measured 3.8 % (SN16) and 2.7 %
-    # (TR24), in MyU and MyL; the passive seat 2 %
-    assert max(errors.values()) <= (0.02 if seat == "passive" else 0.04), errors
+    # (TR24), in MyU and MyL; the passive seat (one cvodes pass, no control instants) 0.05 %
+    # (SN16, Fsh+) and 0.03 % (TR24, Ftn)
+    assert max(errors.values()) <= (0.005 if seat == "passive" else 0.04), errors
 
 
 @pytest.mark.parametrize("pulse_name", ["sn16", "tr24"])
