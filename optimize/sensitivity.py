@@ -193,39 +193,107 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
                                                  "resolvable")] for r in rows])
     obj = sorted((r for r in rows if r.quantity == "objective" and np.isfinite(r.normalised)),
                  key=lambda r: -abs(r.normalised))
-    top = [r.parameter for r in obj[:20]]
     pulses = sorted({r.pulse for r in rows if r.pulse != "weighted"})
-    by = {(r.quantity, r.pulse, r.parameter): r for r in rows}
-    M = np.array([[np.nanmean([abs(by[(c, p, prm)].normalised) for p in pulses]) for prm in top] for c in CRITERIA])
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(15, 7), gridspec_kw={"width_ratios": [1, 1.6]})
-    vals = [by[("objective", "weighted", prm)].normalised for prm in top][::-1]
-    ex = [by[("objective", "weighted", prm)].exact_normalised for prm in top][::-1]
-    res = [by[("objective", "weighted", prm)].resolvable for prm in top][::-1]
-    yy = np.arange(len(top))
-    ax1.barh(yy, vals, color=["tab:blue" if v >= 0 else "tab:red" for v in vals], label="AD, smooth model")
-    ax1.plot([e for e, r in zip(ex, res) if r], [y for y, r in zip(yy, res) if r], "k|", markersize=12,
-             label="exact, central differences (1 %), resolvable")
-    ax1.plot([e for e, r in zip(ex, res) if not r], [y for y, r in zip(yy, res) if not r], "|", color="0.7",
-             markersize=12, label="exact, not resolvable (1 % and 2 % disagree)")
-    ax1.set_yticks(yy, top[::-1], fontsize=8)
-    ax1.axvline(0, color="k", lw=0.5)
-    ax1.set_xlabel("% change of the objective per % change of the parameter")
-    ax1.set_title("objective (score_plus_hpl_margin), ranked")
-    ax1.legend(fontsize=8, loc="lower right")
-    im = ax2.imshow(np.log10(np.maximum(M, 1e-4)), aspect="auto", cmap="viridis", vmin=-4, vmax=1)
-    ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)
-    ax2.set_yticks(range(len(CRITERIA)), CRITERIA, fontsize=8)
-    ax2.set_title("|% per %| of each criterion (mean over pulses), log10")
-    fig.colorbar(im, ax=ax2)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig = plot_ranked(rows, title)
     _io.save_figure(fig, out / "ranked.png", dpi=110)
     plt.close(fig)
-    checked = [r for r in rows if r.resolvable and np.isfinite(r.normalised) and np.isfinite(r.exact_normalised)]
-    agree = [r for r in checked if abs(r.normalised - r.exact_normalised) <= 0.2 * abs(r.exact_normalised) + 1e-3]
+    checked = [r for r in rows if agreement(r) in ("agree", "disagree")]
+    agree = [r for r in checked if agreement(r) == "agree"]
     summary = {"eps": SENSITIVITY_EPS, "pulses": pulses, "rows": len(rows),
                "objective_top": [{"parameter": r.parameter, "normalised": r.normalised,
                                   "exact_normalised": r.exact_normalised, "resolvable": r.resolvable} for r in obj[:10]],
                "resolvable_checks": len(checked), "agree_within_20pct": len(agree)}
     _io.write_json(out / "summary.json", summary)
     return summary
+
+
+AGREEMENT = {"agree": "AD within 20 % of the exact differences",
+             "disagree": "AD and the exact differences differ by more than 20 %",
+             "unresolved": "exact differences at 1 % and 2 % disagree: no check",
+             "unchecked": "no exact differences (parameter 0, or its steps leave the range)"}
+"""The smooth-against-exact check of one row (:func:`agreement`), and what each verdict means."""
+
+
+def agreement(r: Row) -> str:
+    """The row's check (:data:`AGREEMENT`): the AD derivative against the exact model's central
+    differences, counted only where those are resolvable."""
+    if not (np.isfinite(r.normalised) and np.isfinite(r.exact_normalised)):
+        return "unchecked"
+    if not r.resolvable:
+        return "unresolved"
+    return "agree" if abs(r.normalised - r.exact_normalised) <= 0.2 * abs(r.exact_normalised) + 1e-3 else "disagree"
+
+
+_MARK = {"agree": "", "disagree": " [AD != exact]", "unresolved": " [exact unresolved]", "unchecked": " [not checked]"}
+_LABEL_COLOUR = {"agree": "black", "disagree": "tab:red", "unresolved": "0.45", "unchecked": "0.45"}
+
+
+def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
+    """Left: the objective's ``n_top`` largest AD sensitivities as bars, the exact differences
+    as markers, each row's label saying its check (:func:`agreement`; red: AD and exact
+    disagree, grey: not checkable). The axis spans the bars and the resolvable exact values; an
+    unresolvable exact value beyond it is drawn as an arrow at the edge with its value, so noise
+    does not dwarf the bars. Right: log10 of each criterion's |% per %| (mean over pulses) for
+    the same parameters, a cell marked x where AD and exact disagree on most pulses and ? where
+    the exact differences are unresolvable on most."""
+    import matplotlib.pyplot as plt
+
+    obj = sorted((r for r in rows if r.quantity == "objective" and np.isfinite(r.normalised)),
+                 key=lambda r: -abs(r.normalised))[:n_top]
+    top = [r.parameter for r in obj]
+    pulses = sorted({r.pulse for r in rows if r.pulse != "weighted"})
+    by = {(r.quantity, r.pulse, r.parameter): r for r in rows}
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(15, 7.4), gridspec_kw={"width_ratios": [1, 1.6]})
+    shown = obj[::-1]
+    yy = np.arange(len(shown))
+    vals = np.array([r.normalised for r in shown])
+    verdict = [agreement(r) for r in shown]
+    ax1.barh(yy, vals, color=["tab:blue" if v >= 0 else "tab:red" for v in vals], alpha=0.8,
+             label="AD, smooth model (blue: raises the objective)")
+    trusted = [r.exact_normalised for r, v in zip(shown, verdict) if v in ("agree", "disagree")]
+    span = np.concatenate([vals, trusted, [0.0]])
+    lo, hi = float(np.min(span)), float(np.max(span))
+    pad = 0.08 * (hi - lo or 1.0)
+    lo, hi = lo - pad, hi + pad
+    ax1.set_xlim(lo, hi)
+    for y, r, v in zip(yy, shown, verdict):
+        e = r.exact_normalised
+        if not np.isfinite(e):
+            continue
+        if v in ("agree", "disagree"):
+            ax1.plot(e, y, "k|", markersize=13, mew=2)
+        elif lo <= e <= hi:
+            ax1.plot(e, y, "|", color="0.6", markersize=13, mew=2)
+        else:  # noise beyond the bars' scale: an arrow at the edge, with the value
+            x = lo if e < lo else hi
+            ax1.plot(x, y, "<" if e < lo else ">", color="0.6", markersize=6)
+            ax1.annotate(f"{e:.2g}", (x, y), xytext=(6 if e < lo else -6, 0), textcoords="offset points",
+                         ha="left" if e < lo else "right", va="center", fontsize=6.5, color="0.45")
+    ax1.plot([], [], "k|", markersize=13, mew=2, label="exact, central differences (1 %), resolvable")
+    ax1.plot([], [], "|", color="0.6", markersize=13, mew=2,
+             label="exact, unresolvable (1 % and 2 % disagree); arrow: beyond the axis")
+    ax1.set_yticks(yy, [r.parameter + _MARK[v] for r, v in zip(shown, verdict)], fontsize=7.5)
+    for tick, v in zip(ax1.get_yticklabels(), verdict):
+        tick.set_color(_LABEL_COLOUR[v])
+    ax1.axvline(0, color="k", lw=0.5)
+    ax1.set_xlabel("% change of the objective per % change of the parameter")
+    ax1.set_title(f"objective (score_plus_hpl_margin): the {len(shown)} largest, ranked", fontsize=10)
+    ax1.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.08), frameon=False)
+    M = np.array([[np.nanmean([abs(by[(c, p, prm)].normalised) for p in pulses]) for prm in top] for c in CRITERIA])
+    im = ax2.imshow(np.log10(np.maximum(M, 1e-4)), aspect="auto", cmap="viridis", vmin=-4, vmax=1)
+    for i, c in enumerate(CRITERIA):
+        for j, prm in enumerate(top):
+            checks = [agreement(by[(c, p, prm)]) for p in pulses]
+            for verdict_c, mark in (("disagree", "x"), ("unresolved", "?")):
+                if sum(v == verdict_c for v in checks) > len(checks) / 2:
+                    ax2.text(j, i, mark, ha="center", va="center", fontsize=8, color="white",
+                             fontweight="bold")
+    ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)
+    ax2.set_yticks(range(len(CRITERIA)), CRITERIA, fontsize=8)
+    ax2.set_title(f"each criterion, mean over {len(pulses)} pulse{'s' * (len(pulses) > 1)}: x AD and exact disagree "
+                  "(> 20 %), ? exact unresolvable", fontsize=9)
+    bar = fig.colorbar(im, ax=ax2)
+    bar.set_label("log10 |% change of the criterion per % change of the parameter|")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig

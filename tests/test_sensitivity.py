@@ -39,3 +39,39 @@ def test_sensitivity_command_bad_params_file_is_a_one_line_error(tmp_path):
     r = CliRunner().invoke(cli, ["sensitivity", "--seat", "semiactive", "--params", str(bad), "--pulses", "SN16",
                                  "--out", str(tmp_path / "s")])
     assert r.exit_code == 2 and "control.Kv" in r.output and "p.toml" in r.output, r.output
+
+
+def _row(parameter, normalised, exact, resolvable, quantity="objective", pulse="weighted"):
+    from seattune.optimize.sensitivity import Row
+
+    return Row(quantity, pulse, parameter, "-", 1.0, 1.0, 1.0, normalised, normalised, exact, resolvable)
+
+
+def test_agreement_follows_its_rule():
+    """agree: resolvable and within 20 % (+1e-3); disagree: resolvable and further; unresolved:
+    the 1 % and 2 % differences disagree; unchecked: no exact value."""
+    from seattune.optimize.sensitivity import agreement
+
+    assert agreement(_row("a", 0.11, 0.10, True)) == "agree"
+    assert agreement(_row("a", 0.13, 0.10, True)) == "disagree"
+    assert agreement(_row("a", 0.10, 0.10, False)) == "unresolved"
+    assert agreement(_row("a", 0.10, float("nan"), False)) == "unchecked"
+
+
+def test_ranked_figure_is_scaled_by_the_bars_not_by_unresolvable_noise():
+    """An unresolvable exact value 20 times the largest bar does not set the axis: it spans the
+    bars and the resolvable exact values (with a margin), and the rows say their check."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from seattune.optimize.sensitivity import CRITERIA, plot_ranked
+
+    rows = [_row("p.big", -0.05, -0.048, True), _row("p.noisy", 0.02, -1.0, False), _row("p.off", 0.01, 0.03, True)]
+    rows += [_row(r.parameter, r.normalised, r.exact_normalised, r.resolvable, quantity=c, pulse="SN16")
+             for r in rows[:3] for c in CRITERIA]
+    fig = plot_ranked(rows, "constructed")
+    ax = fig.axes[0]
+    lo, hi = ax.get_xlim()
+    assert -0.06 < lo < -0.05 and 0.03 < hi < 0.04
+    labels = {t.get_text(): t.get_color() for t in ax.get_yticklabels()}
+    assert labels == {"p.big": "black", "p.noisy [exact unresolved]": "0.45", "p.off [AD != exact]": "tab:red"}
