@@ -71,6 +71,10 @@ def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
     for i, seed in enumerate(seeds):
         fc = compare_fronts([str(s) for s in studies], results_dir=runs / f"seed-{seed}", max_trials=trials,
                             paper_designs=(i == 0))  # the paper's designs do not depend on the seed
+        short = {name: st.trials for name, st in fc.studies.items() if st.trials < trials}
+        if short:  # an unequal budget would make the comparison unfair: say so, do not analyse
+            raise SystemExit(f"{runs / f'seed-{seed}'}: " + ", ".join(f"{n} has {k} complete trials" for n, k in short.items())
+                             + f" below trial {trials}; expected {trials} (run it with --run, or lower --trials)")
         fc.write(out / f"seed-{seed}")
         per_seed[seed] = fc
     rows = [{"seed": seed, "study": name, "seat": s.seat, "trials": s.trials, "feasible_front_size": len(s.front),
