@@ -5,8 +5,9 @@ variable z is an ordinary state driven by its literal equation (2) (no exact upd
 step size is chosen by the error control of SUNDIALS' CVODES at tight tolerances, and the pulse
 enters as a piecewise-linear interpolant of time. The controller is sampled exactly as in the
 fixed-step simulation (zero-order hold at the control instants), so the integration restarts
-at each control instant; a seat without a controller (its control step is the identity) is
-integrated in one pass, without the restarts. Used by the accuracy tests and the benchmark; too
+at each control instant (where the pulse's samples are control instants, as the library's are,
+with the pulse's values at the period's ends as parameters of a faster SX graph); a seat without
+a controller (its control step is the identity) is integrated in one pass, without the restarts. Used by the accuracy tests and the benchmark; too
 slow for tuning.
 """
 
@@ -45,14 +46,42 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
         X = np.hstack([x0[:, None], np.asarray(F(x0=np.concatenate([x0, [0.0]]))["xf"])[:-1]])
         return timeseries_from_states(model, p, X, pulse, h, label)
     out_per_ctrl = int(round(opts.control_period_s / h))
-    grid_local = np.arange(1, out_per_ctrl + 1) * h
-    F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local.tolist(), opts_cvodes)
+    grid_local = (np.arange(1, out_per_ctrl + 1) * h).tolist()
+    if _samples_on_control_grid(pulse, opts.control_period_s):
+        period = _linear_pulse_period(model, p, pulse, opts.control_period_s, grid_local, opts_cvodes)
+    else:
+        F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local, opts_cvodes)
 
-    def period(state, tk):
-        return np.asarray(F(x0=np.concatenate([state, [tk]]))["xf"])[:-1]
+        def period(state, tk):
+            return np.asarray(F(x0=np.concatenate([state, [tk]]))["xf"])[:-1]
 
     X = integrate_by_control_period(model, p, pulse, opts, h, period)
     return timeseries_from_states(model, p, X, pulse, h, label)
+
+
+def _samples_on_control_grid(pulse, dtc: float) -> bool:
+    """Whether every sample time of ``pulse`` is a control instant: then the pulse is linear
+    within each control period."""
+    k = np.asarray(pulse.time_s, dtype=float) / dtc
+    return bool(np.all(np.abs(k - np.round(k)) < 1e-6))
+
+
+def _linear_pulse_period(model, p, pulse, dtc: float, grid_local: list, opts_cvodes: dict):
+    """One control period's integration when the pulse is linear within it (its samples on the
+    control grid): the acceleration from its values at the period's two ends, as parameters, so
+    the right-hand side expands to CasADi's SX graph (about four times faster than the
+    interpolant's MX graph for the thousands of restarts; the same pulse, since between its
+    samples the pulse is the straight line these two ends define)."""
+    x = ca.SX.sym("x", model.n_states)
+    s = ca.SX.sym("s")                # time since the control instant
+    q = ca.SX.sym("q", 3)             # a(t_k), a(t_k + dtc), t_k
+    xdot, _ = model.rhs(x, p, q[2] + s, q[0] + (q[1] - q[0]) * s / dtc)
+    F = ca.integrator("ref", "cvodes", {"x": x, "p": q, "t": s, "ode": xdot}, 0.0, grid_local, opts_cvodes)
+
+    def period(state, tk):
+        return np.asarray(F(x0=state, p=[pulse.acceleration(tk), pulse.acceleration(tk + dtc), tk])["xf"])
+
+    return period
 
 
 def integrate_by_control_period(model, p, pulse, opts, h: float, period) -> np.ndarray:

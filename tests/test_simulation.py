@@ -77,6 +77,23 @@ def test_variable_step_reference_agrees_with_the_fixed_step_scheme(seat, pulse_n
     assert max(errors.values()) <= (0.005 if seat == "passive" else 0.04), errors
 
 
+def test_reference_pulse_as_period_ends_equals_the_interpolant(sn16, monkeypatch):
+    """The reference's fast path (the pulse's values at a control period's ends as parameters,
+    for pulses sampled on the control grid) integrates the same pulse as the interpolant path
+    (any pulse), to the integrators' tolerance; over the release and the controller's start."""
+    import seattune.simulation.reference as reference
+
+    sim = Simulator(simulator("semiactive").model, SimulationOptions(duration_s=0.02))
+    assert reference._samples_on_control_grid(sn16, sim.options.control_period_s)
+    fast = reference.reference_timeseries(sim, sn16, rtol=1e-8, atol=1e-10)
+    monkeypatch.setattr(reference, "_samples_on_control_grid", lambda pulse, dtc: False)
+    slow = reference.reference_timeseries(sim, sn16, rtol=1e-8, atol=1e-10)
+    for k in ("seatpan_x_m", "seatback_rot_deg", "upper_neck_fx_n", "t1_ax_m_s2", "head_ax_m_s2"):
+        scale = np.max(np.abs(slow[k]))
+        assert scale > 0, k
+        np.testing.assert_allclose(fast[k], slow[k], rtol=0, atol=1e-5 * scale, err_msg=k)
+
+
 @pytest.mark.parametrize("pulse_name", ["sn16", "tr24"])
 def test_semiactive_damper_never_returns_more_energy_than_it_absorbed(pulse_name, request):
     ts = simulator("semiactive").run(request.getfixturevalue(pulse_name)).timeseries
