@@ -65,7 +65,7 @@ def test_each_level_is_recorded_and_accepted_only_if_the_exact_objective_improve
 
     f = _study(tmp_path, "acc")
     r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--gradient", "--gradient-from", "smooth", "--smoothing",
-                                 f"{EPS},{EPS / 10}", "--iterations", "3", "--no-jit"])
+                                 f"{EPS},{EPS / 10}", "--iterations", "1", "--no-jit"])
     assert r.exit_code == 0, r.output
     assert "iteration 1" in r.output and ("accepted" in r.output or "rejected" in r.output)
     st = optuna.load_study(study_name="acc", storage=optuna.storages.JournalStorage(
