@@ -32,7 +32,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_STUDIES = (ROOT / "studies" / "pareto_passive.toml", ROOT / "studies" / "pareto_semiactive_recliner.toml")
 SEED_COLUMNS = ("seed", "study", "seat", "trials", "feasible_front_size", "hypervolume", "converged",
-                "hypervolume_change_last_3_generations", "converged_since_generation", "complete_generations")
+                "hypervolume_change_last_3_generations", "converged_since_generation", "complete_generations",
+                "rule_first_met_generation", "rule_broken_after_first_met")
 COMPARISON_COLUMNS = ("seed", "baseline", "candidate", "median_saving_at_equal_neck_cm",
                       "median_saving_at_equal_neck_percent", "neck_overlap_low", "neck_overlap_high",
                       "median_gain_at_equal_packaging_capping_percent", "median_gain_at_equal_packaging_percent",
@@ -81,7 +82,8 @@ def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
              "hypervolume": s.hypervolume, "converged": s.convergence.converged,
              "hypervolume_change_last_3_generations": s.convergence.change,
              "converged_since_generation": s.convergence.since_generation,
-             "complete_generations": s.convergence.complete_generations}
+             "complete_generations": s.convergence.complete_generations,
+             **rule_history([h["hypervolume"] for h in s.history if h["trials"] == h["generation"] * s.generation_size])}
             for seed, fc in per_seed.items() for name, s in fc.studies.items()]
     comparisons = [_comparison_row(seed, fc) for seed, fc in per_seed.items()]
     _io.write_csv(out / "seeds.csv", list(SEED_COLUMNS), [[r[c] for c in SEED_COLUMNS] for r in rows])
@@ -93,6 +95,20 @@ def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
     _io.write_json(out / "summary.json", summary)
     _io.save_figure(figure(per_seed, summary), out / "fronts_over_seeds.png", dpi=120)
     return summary
+
+
+def rule_history(history) -> dict:
+    """When the convergence rule of :mod:`seattune.optimize.pareto` (growth below its tolerance
+    over its window of generations) first held, and whether the hypervolume grew by more than
+    that again afterwards: a rule that is met and then broken was met too early."""
+    from seattune.optimize.pareto import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW
+
+    h = list(history)
+    holds = [(h[i] - h[i - CONVERGENCE_WINDOW]) / h[i] < CONVERGENCE_TOLERANCE if h[i] > 0 else False
+             for i in range(CONVERGENCE_WINDOW, len(h))]
+    first = next((i for i, ok in enumerate(holds) if ok), None)
+    return {"rule_first_met_generation": None if first is None else first + CONVERGENCE_WINDOW + 1,
+            "rule_broken_after_first_met": None if first is None else not all(holds[first:])}
 
 
 def _comparison_row(seed, fc) -> dict:
@@ -131,10 +147,12 @@ def summarise(rows: list[dict], comparisons: list[dict], trials: int) -> dict:
     otherwise the seeds do not separate the seats."""
     studies = {}
     for r in rows:
-        s = studies.setdefault(r["study"], {"seat": r["seat"], "seeds": [], "hypervolume": [], "converged": 0})
+        s = studies.setdefault(r["study"], {"seat": r["seat"], "seeds": [], "hypervolume": [], "converged": 0,
+                                            "rule_broken_after_first_met": 0})
         s["seeds"].append(r["seed"])
         s["hypervolume"].append(r["hypervolume"])
         s["converged"] += bool(r["converged"])
+        s["rule_broken_after_first_met"] += bool(r.get("rule_broken_after_first_met"))
     for s in studies.values():
         s["hypervolume_over_seeds"] = _spread(s.pop("hypervolume"))
     diff = [c["hypervolume_difference"] for c in comparisons]

@@ -255,3 +255,28 @@ def test_front_comparison_labels_overlap_neither_each_other_nor_the_fronts(folde
         assert frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1, t.get_text()
         inside = (vertices[:, 0] >= b.x0) & (vertices[:, 0] <= b.x1) & (vertices[:, 1] >= b.y0) & (vertices[:, 1] <= b.y1)
         assert not inside.any(), t.get_text()
+
+
+def test_pareto_seeds_rule_history_and_verdict_on_constructed_numbers():
+    """The over-seeds benchmark: the rule's first generation and whether it broke afterwards,
+    and its verdict rule (higher on every seed and by more than the two spreads together)."""
+    from seattune.benchmarks.pareto_seeds import rule_history, summarise
+
+    flat_then_jump = [100.0, 110.0, 110.1, 110.2, 110.2, 120.0, 120.1, 120.1, 120.1]
+    assert rule_history(flat_then_jump) == {"rule_first_met_generation": 5, "rule_broken_after_first_met": True}
+    assert rule_history([100.0, 110.0, 120.0, 130.0]) == {"rule_first_met_generation": None,
+                                                          "rule_broken_after_first_met": None}
+
+    def rows(passive, semiactive):
+        return [{"seed": k, "study": n, "seat": seat, "hypervolume": hv, "converged": True}
+                for k, (a, b) in enumerate(zip(passive, semiactive)) for n, seat, hv in (("p", "passive", a), ("s", "semiactive", b))]
+
+    def verdict(passive, semiactive):
+        diff = [{"hypervolume_difference": b - a, "median_saving_at_equal_neck_cm": None,
+                 "median_gain_at_equal_packaging_capping_percent": None} for a, b in zip(passive, semiactive)]
+        return summarise(rows(passive, semiactive), diff, 10)["verdict"].split(":")[0]
+
+    assert verdict([100, 101, 99], [110, 111, 109]) == "semiactive better"
+    assert verdict([100, 101, 99], [90, 91, 89]) == "passive better"
+    assert verdict([100, 110, 90], [104, 112, 95]) == "not separated by the seeds"   # higher, within the spread
+    assert verdict([100, 101, 99], [110, 100, 109]) == "not separated by the seeds"  # not on every seed
