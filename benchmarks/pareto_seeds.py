@@ -62,9 +62,9 @@ def run_studies(studies, seeds, trials: int, runs: Path) -> list[dict]:
     return log
 
 
-def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
-    """Per seed ``compare_fronts`` on the first ``trials`` trials (written to ``out/seed-S``), then
-    the table, the summary and the figure over the seeds."""
+def analyse(studies, seeds, trials, runs: Path, out: Path) -> dict:
+    """Per seed ``compare_fronts`` on the first ``trials`` trials (one number, or one per study;
+    written to ``out/seed-S``), then the table, the summary and the figure over the seeds."""
     from seattune import _io
     from seattune.optimize import compare_fronts
 
@@ -72,10 +72,12 @@ def analyse(studies, seeds, trials: int, runs: Path, out: Path) -> dict:
     for i, seed in enumerate(seeds):
         fc = compare_fronts([str(s) for s in studies], results_dir=runs / f"seed-{seed}", max_trials=trials,
                             paper_designs=(i == 0))  # the paper's designs do not depend on the seed
-        short = {name: st.trials for name, st in fc.studies.items() if st.trials < trials}
-        if short:  # an unequal budget would make the comparison unfair: say so, do not analyse
-            raise SystemExit(f"{runs / f'seed-{seed}'}: " + ", ".join(f"{n} has {k} complete trials" for n, k in short.items())
-                             + f" below trial {trials}; expected {trials} (run it with --run, or lower --trials)")
+        wanted = dict(zip(fc.studies, trials if isinstance(trials, tuple) else [trials] * len(fc.studies)))
+        short = {name: st.trials for name, st in fc.studies.items() if st.trials < wanted[name]}
+        if short:  # a study short of its budget would make the comparison other than stated: do not analyse
+            raise SystemExit(f"{runs / f'seed-{seed}'}: " + ", ".join(
+                f"{n} has {k} complete trials below trial {wanted[n]}, expected {wanted[n]}" for n, k in short.items())
+                + " (run it with --run, or lower --trials)")
         fc.write(out / f"seed-{seed}")
         per_seed[seed] = fc
     rows = [{"seed": seed, "study": name, "seat": s.seat, "trials": s.trials, "feasible_front_size": len(s.front),
@@ -169,7 +171,7 @@ def summarise(rows: list[dict], comparisons: list[dict], trials: int) -> dict:
             verdict = "not separated by the seeds"
         verdict = (f"{verdict}: semiactive hypervolume {q['mean']:.1f} +/- {q['std']:.1f} against passive "
                    f"{p['mean']:.1f} +/- {p['std']:.1f} (mean +/- standard deviation over {len(diff)} seeds, "
-                   f"{trials} trials each); semiactive higher on {sum(d > 0 for d in diff)} of {len(diff)} seeds")
+                   f"{_budget_words(trials)}); semiactive higher on {sum(d > 0 for d in diff)} of {len(diff)} seeds")
     return {"trials_per_study": trials, "studies": studies,
             "hypervolume_difference_semiactive_minus_passive": _spread(diff),
             "median_saving_at_equal_neck_cm": _spread(c["median_saving_at_equal_neck_cm"] for c in comparisons),
@@ -177,6 +179,10 @@ def summarise(rows: list[dict], comparisons: list[dict], trials: int) -> dict:
                 _spread(c["median_gain_at_equal_packaging_capping_percent"] for c in comparisons),
             "verdict_rule": summarise.__doc__.split("the verdict:")[1].strip().replace("\n    ", " "),
             "verdict": verdict}
+
+
+def _budget_words(trials) -> str:
+    return f"{trials} trials each" if isinstance(trials, int) else f"{trials[0]} passive, {trials[1]} semiactive trials"
 
 
 def figure(per_seed: dict, summary: dict):
@@ -217,8 +223,9 @@ def figure(per_seed: dict, summary: dict):
     bx.set_ylabel("hypervolume (% of capping x cm, fixed reference)")
     bx.set_title(summary["verdict"].split(":")[0], fontsize=10)
     bx.legend(fontsize=7, ncol=2)
-    fig.suptitle(f"passive against semiactive (same recliner freedom), {summary['trials_per_study']} trials "
-                 "per study and seed, 1 worker each", fontsize=10)
+    t = summary["trials_per_study"]
+    budget = f"{t} trials per study and seed" if isinstance(t, int) else f"{t[0]} passive and {t[1]} semiactive trials a seed"
+    fig.suptitle(f"passive against semiactive (same recliner freedom), {budget}, 1 worker each", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -228,15 +235,23 @@ def main(argv=None) -> None:
     ap.add_argument("--studies", nargs=2, type=Path, default=list(DEFAULT_STUDIES),
                     help="the passive and the semiactive study files")
     ap.add_argument("--seeds", default="31,32,33", help="comma-separated sampler seeds")
-    ap.add_argument("--trials", type=int, default=720, help="trials per study and seed (equal budgets)")
+    ap.add_argument("--trials", default="720",
+                    help="trials per study and seed (equal budgets), or 'P,S': the passive and the semiactive "
+                         "study's (a check of the verdict with more trials for one seat)")
     ap.add_argument("--runs", type=Path, required=True, help="folder of the runs' journals, one seed-<S> folder a seed")
     ap.add_argument("--run", action="store_true", help="run (or resume) the studies first")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
+    trials = [int(t) for t in args.trials.split(",")]
+    if len(trials) not in (1, 2):
+        raise SystemExit(f"--trials {args.trials!r}: expected N or P,S (whole numbers)")
+    trials = trials[0] if len(trials) == 1 else tuple(trials)
     if args.run:
-        run_studies(args.studies, seeds, args.trials, args.runs)
-    summary = analyse(args.studies, seeds, args.trials, args.runs, args.out)
+        if not isinstance(trials, int):
+            raise SystemExit("--run takes one --trials N (both studies)")
+        run_studies(args.studies, seeds, trials, args.runs)
+    summary = analyse(args.studies, seeds, trials, args.runs, args.out)
     print(json.dumps({k: summary[k] for k in ("studies", "hypervolume_difference_semiactive_minus_passive",
                                               "verdict")}, indent=2))
 

@@ -202,7 +202,8 @@ class FrontComparison:
 def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] | None = None,
                    interpolation: str = "staircase", generation_size: int | None = None,
                    paper_designs: bool = True, storage: str | None = None,
-                   results_dir: str | Path | None = None, max_trials: int | None = None) -> FrontComparison:
+                   results_dir: str | Path | None = None,
+                   max_trials: int | Sequence[int] | None = None) -> FrontComparison:
     """Compare the fronts of ``studies`` that share two objectives (e.g. passive vs semiactive).
 
     Each study is a study file (``.toml``) or a study name, read from its storage (``storage``,
@@ -217,8 +218,8 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
     or take them from front files. The passive study's front is the baseline and the semiactive
     one's the candidate; with two studies of other seats, the first given against the second.
     ``max_trials``: read only each study's trials numbered below it (equal budgets for studies
-    that ran longer; with one worker a study's first N trials are a run of N trials); studies
-    read from their storage only.
+    that ran longer; with one worker a study's first N trials are a run of N trials), or one such
+    number per study; studies read from their storage only.
 
     Raises :class:`~seattune.errors.InputError` naming the study whose objectives are not two or
     differ from the first study's, or ``reference`` where it is not two finite numbers or the
@@ -252,9 +253,12 @@ def compare_fronts(studies: Sequence[str | Path], *, reference: Sequence[float] 
     if generation_size is not None and (isinstance(generation_size, bool) or not isinstance(generation_size, int)
                                         or generation_size < 1):
         raise InputError("generation_size", f"{generation_size!r}: expected a whole number >= 1")
-    if max_trials is not None and (isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 1):
-        raise InputError("max_trials", f"{max_trials!r}: expected a whole number >= 1")
-    read = [_read(str(spec), storage, results_dir, max_trials) for spec in studies]
+    budgets = list(max_trials) if isinstance(max_trials, (list, tuple)) else [max_trials] * len(studies)
+    if len(budgets) != len(studies) or any(
+            m is not None and (isinstance(m, bool) or not isinstance(m, int) or m < 1) for m in budgets):
+        raise InputError("max_trials", f"{max_trials!r}: expected a whole number >= 1, or one per study "
+                                       f"({len(studies)})")
+    read = [_read(str(spec), storage, results_dir, m) for spec, m in zip(studies, budgets)]
     names, directions = read[0]["objectives"], read[0]["directions"]
     for r in read[1:]:
         if r["objectives"] != names or r["directions"] != directions:
