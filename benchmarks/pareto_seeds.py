@@ -73,10 +73,13 @@ def analyse(studies, seeds, trials, runs: Path, out: Path) -> dict:
         fc = compare_fronts([str(s) for s in studies], results_dir=runs / f"seed-{seed}", max_trials=trials,
                             paper_designs=(i == 0))  # the paper's designs do not depend on the seed
         wanted = dict(zip(fc.studies, trials if isinstance(trials, tuple) else [trials] * len(fc.studies)))
-        short = {name: st.trials for name, st in fc.studies.items() if st.trials < wanted[name]}
-        if short:  # a study short of its budget would make the comparison other than stated: do not analyse
+        # a study that did not run up to its budget would make the comparison other than stated (a
+        # failed trial, e.g. one stopped by a signal, spends its number as in Optuna's n_trials)
+        reached = {name: (st.history[-1]["trials"] if st.history else 0) for name, st in fc.studies.items()}
+        short = {name: k for name, k in reached.items() if k < wanted[name]}
+        if short:
             raise SystemExit(f"{runs / f'seed-{seed}'}: " + ", ".join(
-                f"{n} has {k} complete trials below trial {wanted[n]}, expected {wanted[n]}" for n, k in short.items())
+                f"{n} ran to trial {k}, expected {wanted[n]}" for n, k in short.items())
                 + " (run it with --run, or lower --trials)")
         fc.write(out / f"seed-{seed}")
         per_seed[seed] = fc
