@@ -197,8 +197,9 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     fig = plot_ranked(rows, title)
     _io.save_figure(fig, out / "ranked.png", dpi=110)
     plt.close(fig)
-    checked = [r for r in rows if agreement(r) in ("agree", "disagree")]
-    agree = [r for r in checked if agreement(r) == "agree"]
+    verdicts = [agreement(r) for r in rows]
+    checked = [v for v in verdicts if v in ("agree", "disagree")]
+    agree = [v for v in checked if v == "agree"]
     summary = {"eps": SENSITIVITY_EPS, "pulses": pulses, "rows": len(rows),
                "objective_top": [{"parameter": r.parameter, "normalised": r.normalised,
                                   "exact_normalised": r.exact_normalised, "resolvable": r.resolvable} for r in obj[:10]],
@@ -207,16 +208,11 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     return summary
 
 
-AGREEMENT = {"agree": "AD within 20 % of the exact differences",
-             "disagree": "AD and the exact differences differ by more than 20 %",
-             "unresolved": "exact differences at 1 % and 2 % disagree: no check",
-             "unchecked": "no exact differences (parameter 0, or its steps leave the range)"}
-"""The smooth-against-exact check of one row (:func:`agreement`), and what each verdict means."""
-
-
 def agreement(r: Row) -> str:
-    """The row's check (:data:`AGREEMENT`): the AD derivative against the exact model's central
-    differences, counted only where those are resolvable."""
+    """The row's smooth-against-exact check: ``agree`` (AD within 20 % of the exact central
+    differences, + 1e-3), ``disagree`` (further apart), ``unresolved`` (the exact differences at
+    1 % and 2 % disagree: no check) or ``unchecked`` (no exact differences: the parameter is 0,
+    or its steps leave its range)."""
     if not (np.isfinite(r.normalised) and np.isfinite(r.exact_normalised)):
         return "unchecked"
     if not r.resolvable:

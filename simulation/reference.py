@@ -27,21 +27,12 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
     pset = sim.parameters(params)
     p = np.asarray(pset.vector())
     h = output_step_s or opts.step_s
-    # the pulse as a piecewise-linear interpolant of time
-    grid = np.union1d(pulse.time_s, [opts.duration_s + 0.01])
-    a_grid = pulse.acceleration(grid)
-    a_of = ca.interpolant("a_f", "linear", [grid], a_grid)
-    x = ca.MX.sym("x", model.n_states)
-    t = ca.MX.sym("t")
-    xdot, _ = model.rhs(x, p, t, a_of(t))
-    # time as a state so the interpolant sees the absolute time in each interval
-    tau = ca.MX.sym("tau")
-    dae = {"x": ca.vertcat(x, tau), "ode": ca.vertcat(ca.substitute(xdot, t, tau), 1)}
     opts_cvodes = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
     label = f"cvodes reference, {model.options.seat} seat, pulse {pulse.name}"
     if model.options.controller is None:  # nothing is sampled: one pass over the whole record
         n = int(round(opts.duration_s / h))
-        F = ca.integrator("ref", "cvodes", dae, 0.0, (np.arange(1, n + 1) * h).tolist(), opts_cvodes)
+        F = ca.integrator("ref", "cvodes", _interpolant_dae(model, p, pulse, opts.duration_s), 0.0,
+                          (np.arange(1, n + 1) * h).tolist(), opts_cvodes)
         x0 = np.asarray(model.initial_state(), dtype=float)
         X = np.hstack([x0[:, None], np.asarray(F(x0=np.concatenate([x0, [0.0]]))["xf"])[:-1]])
         return timeseries_from_states(model, p, X, pulse, h, label)
@@ -50,13 +41,27 @@ def reference_timeseries(sim: Simulator, pulse, params=None, *, rtol: float = 1e
     if _samples_on_control_grid(pulse, opts.control_period_s):
         period = _linear_pulse_period(model, p, pulse, opts.control_period_s, grid_local, opts_cvodes)
     else:
-        F = ca.integrator("ref", "cvodes", dae, 0.0, grid_local, opts_cvodes)
+        F = ca.integrator("ref", "cvodes", _interpolant_dae(model, p, pulse, opts.duration_s), 0.0, grid_local,
+                          opts_cvodes)
 
         def period(state, tk):
             return np.asarray(F(x0=np.concatenate([state, [tk]]))["xf"])[:-1]
 
     X = integrate_by_control_period(model, p, pulse, opts, h, period)
     return timeseries_from_states(model, p, X, pulse, h, label)
+
+
+def _interpolant_dae(model, p, pulse, duration_s: float) -> dict:
+    """The model's ODE with the pulse as a piecewise-linear interpolant of time (any pulse), time
+    a state so the interpolant sees the absolute time in each interval (an MX graph)."""
+    grid = np.union1d(pulse.time_s, [duration_s + 0.01])
+    a_grid = pulse.acceleration(grid)
+    a_of = ca.interpolant("a_f", "linear", [grid], a_grid)
+    x = ca.MX.sym("x", model.n_states)
+    t = ca.MX.sym("t")
+    xdot, _ = model.rhs(x, p, t, a_of(t))
+    tau = ca.MX.sym("tau")
+    return {"x": ca.vertcat(x, tau), "ode": ca.vertcat(ca.substitute(xdot, t, tau), 1)}
 
 
 def _samples_on_control_grid(pulse, dtc: float) -> bool:
