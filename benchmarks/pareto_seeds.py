@@ -245,16 +245,26 @@ def main(argv=None) -> None:
     ap.add_argument("--run", action="store_true", help="run (or resume) the studies first")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    seeds = [int(s) for s in args.seeds.split(",")]
-    trials = [int(t) for t in args.trials.split(",")]
-    if len(trials) not in (1, 2):
-        raise SystemExit(f"--trials {args.trials!r}: expected N or P,S (whole numbers)")
+    try:
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except ValueError:
+        raise SystemExit(f"--seeds {args.seeds!r}: expected comma-separated whole numbers") from None
+    try:
+        trials = [int(t) for t in args.trials.split(",")]
+        assert len(trials) in (1, 2) and min(trials) >= 1
+    except (ValueError, AssertionError):
+        raise SystemExit(f"--trials {args.trials!r}: expected N or P,S (whole numbers >= 1)") from None
     trials = trials[0] if len(trials) == 1 else tuple(trials)
     if args.run:
         if not isinstance(trials, int):
             raise SystemExit("--run takes one --trials N (both studies)")
         run_studies(args.studies, seeds, trials, args.runs)
-    summary = analyse(args.studies, seeds, trials, args.runs, args.out)
+    from seattune.errors import InputError
+
+    try:
+        summary = analyse(args.studies, seeds, trials, args.runs, args.out)
+    except InputError as exc:  # a missing storage, a bad study file: one line
+        raise SystemExit(f"error: {exc}") from None
     print(json.dumps({k: summary[k] for k in ("studies", "hypervolume_difference_semiactive_minus_passive",
                                               "verdict")}, indent=2))
 
