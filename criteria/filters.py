@@ -128,6 +128,35 @@ def cfc_filter(x: np.ndarray, dt: float, cfc: float, *, iso: bool = False) -> np
     return y[npad:npad + x.size].copy()
 
 
+def cfc_filter_function(n: int, dt: float, cfc: float, *, iso: bool = False):
+    """:func:`cfc_filter` of a 1 x ``n`` row as a CasADi function (SX), for the smooth objective
+    to differentiate: the same odd-reflection pad, the same two passes of the Appendix C
+    recursion (direct form II transposed, as :func:`scipy.signal.lfilter` runs it, each pass
+    started in its steady state for its first value), the same cut. About 20 operations per
+    sample, so a call and its reverse cost O(n) (the filter as an n x n matrix costs O(n^2)
+    per call and its reverse)."""
+    import casadi as ca
+
+    if n < 2:
+        raise InputError("n", f"{n!r}: expected a record of at least 2 samples")
+    b, a, zi = _design(float(dt), float(cfc), bool(iso))
+    npad = pad_samples(dt, cfc)
+    z, v = ca.SX.sym("z", 2), ca.SX.sym("v")
+    y = b[0] * v + z[0]
+    step = ca.Function("df2t", [z, v], [ca.vertcat(b[1] * v - a[1] * y + z[1], b[2] * v - a[2] * y), y])
+    one_pass = step.mapaccum("pass", n + 2 * npad)
+    x = ca.MX.sym("x", 1, n)
+    k = min(npad, n - 1)
+    head = [k] * (npad - k) + list(range(k, 0, -1))  # odd reflection, held where x is short
+    tail = [n - 2 - i for i in range(k)] + [n - 1 - k] * (npad - k)
+    ext = ca.horzcat(2 * x[0] - x[0, head], x, 2 * x[-1] - x[0, tail])
+    _, fwd = one_pass(ca.DM(zi) * ext[0], ext)
+    back = fwd[0, list(range(fwd.size2() - 1, -1, -1))]
+    _, y = one_pass(ca.DM(zi) * back[0], back)
+    y = y[0, list(range(y.size2() - 1 - npad, npad - 1, -1))]
+    return ca.Function(f"cfc{cfc:g}_{n}", [x], [y], ["x"], ["y"]).expand()
+
+
 def cfc_response_db(freq_hz: np.ndarray, dt: float, cfc: float, *, iso: bool = False) -> np.ndarray:
     """Exact magnitude (dB) of the forward-backward digital filter at ``freq_hz``.
 

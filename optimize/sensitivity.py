@@ -24,10 +24,9 @@ import casadi as ca
 import numpy as np
 
 from seattune.optimize.smooth_objective import (_smooth_criteria, _smooth_margin, _smooth_model, _smooth_score,
-                                                compiled_steps)
+                                                smooth_trajectory)
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL, load_protocol
 from seattune.simulation.batch import evaluate_pulses
-from seattune.simulation.integrator import build_trajectory
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
 
 SENSITIVITY_EPS = 0.01
@@ -97,8 +96,7 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
     names = [p.name for p in params_all]
     pset = model.parameter_set({**params, "smoothing.eps": eps})
     p0 = np.array(pset.vector())[: len(names)]
-    step, control = compiled_steps(seat, controller, jit)
-    traj = build_trajectory(model, options.n_steps, options.steps_per_control, step, control)
+    traj = smooth_trajectory(seat, controller, options, jit)
     sim_exact = Simulator.for_seat(seat, options=options, controller=controller)
     evs = evaluate_pulses(seat, params, pulses, protocol=proto, controller=controller, n_jobs=n_jobs)
     bad = [ev for ev in evs if not ev.ok]

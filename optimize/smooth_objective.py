@@ -3,9 +3,8 @@ AD gradients through the whole simulation and over the pulse set (reverse mode).
 
 Pipeline per pulse, all symbolic in the design variables theta (internal coordinates: log10 for
 log-scale variables): the smooth model's trajectory and output channels (the simulator's
-composition, :func:`~seattune.simulation.integrator.build_trajectory`), the CFC filters (each
-an exact linear map, the matrix of ``cfc_filter`` itself, entries below 1e-10 of the largest
-dropped), the criteria with every maximum a log-sum-exp with
+composition, :func:`~seattune.simulation.integrator.build_trajectory`), the CFC filters (the
+recursion of ``cfc_filter`` itself, on CasADi expressions), the criteria with every maximum a log-sum-exp with
 temperature ``eps * scale``, and the Euro NCAP score with smooth sliding scales, capping, joint
 caps and deductions: the same definitions as the exact criteria and score
 (``seattune.criteria.definitions``, ``seattune.scoring.rules``) evaluated with the smooth
@@ -25,29 +24,21 @@ import numpy as np
 
 from seattune.criteria import definitions as D
 from seattune.criteria.backend import Smooth
-from seattune.criteria.filters import cfc_filter
+from seattune.criteria.filters import cfc_filter, cfc_filter_function
 from seattune.criteria.whiplash import criterion_windows, window_inputs
 from seattune.errors import InputError
 from seattune.optimize.objectives import OBJECTIVES, active_constraints, packaging_key
 from seattune.optimize.problem import TuningProblem
 from seattune.scoring import rules
-from seattune.simulation.integrator import build_output_step, build_trajectory
+from seattune.simulation.integrator import (build_control_step, build_flat_trajectory, build_output_step,
+                                            build_trajectory)
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
 
 @functools.lru_cache(maxsize=8)
 def filter_function(n: int, dt: float, cfc: int) -> ca.Function:
-    """``cfc_filter`` on a 1 x n row as a CasADi function: y = x L^T with L the (sparse) matrix of
-    the linear map (entries below 1e-9 of the largest dropped). One function per (n, dt, CFC), so
-    the matrix is stored once however many pulses call it."""
-    L = np.empty((n, n))
-    e = np.zeros(n)
-    for j in range(n):
-        e[j] = 1.0
-        L[:, j] = cfc_filter(e, dt, cfc)
-        e[j] = 0.0
-    L[np.abs(L) < 1e-9 * np.abs(L).max()] = 0.0
-    x = ca.MX.sym("x", 1, n)
-    return ca.Function(f"cfc{cfc}", [x], [ca.mtimes(x, ca.sparsify(ca.DM(L.T)))])
+    """``cfc_filter`` on a 1 x n row as a CasADi function (the recursion itself,
+    :func:`~seattune.criteria.filters.cfc_filter_function`); one per (n, dt, CFC)."""
+    return cfc_filter_function(n, dt, cfc)
 
 
 @dataclass
@@ -101,6 +92,28 @@ def compiled_steps(seat: str, controller: str | None, jit: bool):
     return step, control
 
 
+@functools.lru_cache(maxsize=4)
+def compiled_control_step(seat: str, controller: str | None, jit: bool) -> ca.Function:
+    """The smooth model's controller update and RK4 step as one function
+    (:func:`~seattune.simulation.integrator.build_control_step`), compiled with its reverse
+    derivative and cached like :func:`compiled_steps`."""
+    from seattune.simulation import _cache
+
+    model = _smooth_model(seat, controller)
+    fn = build_control_step(model)
+    return _cache.compiled(f"smooth-control-step-{model.structure_hash()}", fn, reverse=True) if jit else fn
+
+
+def smooth_trajectory(seat: str, controller: str | None, options: SimulationOptions, jit: bool) -> ca.Function:
+    """The smooth model's simulation (x0, p, U) -> (X, Y), composed for reverse mode: a flat chain
+    of compiled controller-and-step functions where the control period is one step (the
+    default), else :func:`~seattune.simulation.integrator.build_trajectory`."""
+    if options.steps_per_control == 1:
+        return build_flat_trajectory(options.n_steps, compiled_control_step(seat, controller, jit))
+    step, control = compiled_steps(seat, controller, jit)
+    return build_trajectory(_smooth_model(seat, controller), options.n_steps, options.steps_per_control, step, control)
+
+
 def pulse_threads(n_pulses: int) -> int:
     """Threads the pulses' simulations run on: the cores this process may use, at most the pulses."""
     import os
@@ -142,8 +155,7 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
         p[names.index(v.parameter)] = value
     p[names.index("smoothing.eps")] = eps_sym
     design0 = {v.name: v.from_internal(x) for v, x in zip(variables, theta0)}
-    step, control = compiled_steps(study.seat, study.controller, jit)
-    traj = build_trajectory(model, options.n_steps, options.steps_per_control, step, control)
+    traj = smooth_trajectory(study.seat, study.controller, options, jit)
     n_pulses = len(problem.pulses)
     threads = pulse_threads(n_pulses) if threads is None else max(1, min(int(threads), n_pulses))
     # every pulse's simulation in one map call, in threads (and so is its reverse sweep)

@@ -157,6 +157,35 @@ def test_smooth_model_converges_to_the_exact_one_within_its_sampling_resolution(
     assert errors[2] < 0.005, errors
 
 
+def test_flat_chain_of_controller_and_step_equals_the_simulator_trajectory(sn16):
+    """The smooth objective's composition for a control period of one step (controller and RK4
+    step as one function, a flat chain) gives the simulator's states and outputs, and its
+    reverse-mode gradient equals the nested composition's."""
+    import casadi as ca
+
+    from seattune.simulation.integrator import build_control_step, build_flat_trajectory, build_output_step, \
+        build_trajectory
+    from seattune.simulation.simulator import pulse_inputs
+
+    opts = SimulationOptions(duration_s=0.03, jit=False)
+    model = simulator("semiactive").model
+    sim = Simulator(model, opts)
+    p = np.asarray(sim.parameters(None).vector())
+    U = ca.DM(pulse_inputs(sn16, opts))
+    x0 = np.asarray(model.initial_state())
+    flat = build_flat_trajectory(opts.n_steps, build_control_step(model))
+    nested = build_trajectory(model, opts.n_steps, 1, build_output_step(model), model.control)
+    X, Y = (np.asarray(v) for v in flat(x0, p, U))
+    ts = sim.run(sn16).timeseries
+    np.testing.assert_allclose(X, sim.states(sn16)[:, 1:], rtol=1e-12, atol=1e-12)
+    for i, name in enumerate(model.outputs):
+        np.testing.assert_allclose(Y[i], ts[name][:-1], rtol=1e-9, atol=1e-9, err_msg=name)
+    P = ca.MX.sym("p", p.size)
+    W = ca.DM(np.random.default_rng(0).standard_normal(Y.shape))
+    grads = [ca.Function("g", [P], [ca.gradient(ca.sum1(ca.sum2(W * traj(x0, P, U)[1])), P)])(p) for traj in (flat, nested)]
+    np.testing.assert_allclose(np.asarray(grads[0]), np.asarray(grads[1]), rtol=1e-9, atol=1e-9 * float(np.abs(grads[1]).max()))
+
+
 def test_control_period_composition_equals_the_per_step_sampled_step(sn16):
     """The simulator's trajectory (controller once per period, then the period's RK4 steps) is
     the same as a mapaccum of the single step with the control update gated by the sample flag

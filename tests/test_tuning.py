@@ -366,10 +366,12 @@ def test_symbolic_cfc_filter_is_the_criteria_filter():
     from seattune.criteria.filters import cfc_filter
     from seattune.optimize.smooth_objective import filter_function
 
-    x = np.random.default_rng(1).normal(size=1201)
-    for cfc in (60, 600):
-        y = np.asarray(filter_function(x.size, 1e-4, cfc)(x[None, :])).ravel()
-        assert np.max(np.abs(y - cfc_filter(x, 1e-4, cfc))) < 1e-7 * np.max(np.abs(x))
+    rng = np.random.default_rng(1)
+    for n in (3, 150, 1201):  # shorter than the CFC 60 pad (167 samples: held reflection) and longer
+        x = rng.normal(size=n)
+        for cfc in (60, 600):
+            y = np.asarray(filter_function(x.size, 1e-4, cfc)(x[None, :])).ravel()
+            assert np.max(np.abs(y - cfc_filter(x, 1e-4, cfc))) < 1e-12 * np.max(np.abs(x))
 
 
 def test_study_controller_selects_the_model_and_its_parameters(tmp_path):
