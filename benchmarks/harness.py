@@ -181,6 +181,7 @@ def gradient_timing(quick: bool = False, repeat: int = 2, log=print) -> dict:
             warnings.filterwarnings("ignore", message=".*no rebound peak.*")
         t = time.perf_counter()
         obj = build_smooth_objective(problem, x0, 0.01, options=options, jit=not quick)
+        obj.gradient_fn  # the reverse graph, built on first use
         out = {"gradient_build_s": time.perf_counter() - t}
         t = time.perf_counter()
         obj.gradient(x0)

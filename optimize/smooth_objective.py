@@ -17,8 +17,6 @@ As eps -> 0 every smooth criterion tends to the exact one on those windows.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
-
 import casadi as ca
 import numpy as np
 
@@ -41,31 +39,50 @@ def filter_function(n: int, dt: float, cfc: int) -> ca.Function:
     return cfc_filter_function(n, dt, cfc)
 
 
-@dataclass
 class SmoothStudyObjective:
     """f(theta, eps) -> objective, its gradient, constraints and their Jacobian (one call, all
     pulses). ``eps`` is an input: one compiled reverse-mode step serves every smoothing level;
-    calling without ``eps`` uses the level the objective was built at (:attr:`eps`)."""
+    calling without ``eps`` uses the level the objective was built at (:attr:`eps`).
 
-    fn: ca.Function
-    value_fn: ca.Function
-    gradient_fn: ca.Function
-    names: list[str]
-    problem: TuningProblem
-    eps: float
+    The derivative functions are built on first use: the reverse graph of one direction (the
+    gradient) takes 2-5 s to build on the 23 pulses, that of 1 + len(g) directions (gradient and
+    constraint Jacobian together, one forward pass shared) 12-30 s, and a caller needs one or
+    the other (the benchmark the gradient, SLSQP the Jacobian)."""
+
+    def __init__(self, theta: ca.MX, eps_sym: ca.MX, J: ca.MX, G: ca.MX, names: list[str],
+                 problem: TuningProblem, eps: float):
+        self._theta, self._eps_sym, self._J, self._G = theta, eps_sym, J, G
+        self.names, self.problem, self.eps = names, problem, float(eps)
+        self.value_fn = ca.Function("smooth_objective_value", [theta, eps_sym], [J, G], ["theta", "eps"], ["J", "g"])
+
+    @functools.cached_property
+    def fn(self) -> ca.Function:
+        """(theta, eps) -> (J, dJ, g, dg): one reverse sweep with 1 + len(g) directions."""
+        jac = ca.jacobian(ca.vertcat(self._J, self._G), self._theta)
+        return ca.Function("smooth_objective", [self._theta, self._eps_sym], [self._J, jac[0, :].T, self._G, jac[1:, :]],
+                           ["theta", "eps"], ["J", "dJ", "g", "dg"])
+
+    @functools.cached_property
+    def gradient_fn(self) -> ca.Function:
+        """(theta, eps) -> (J, dJ): one reverse sweep."""
+        return ca.Function("smooth_objective_gradient", [self._theta, self._eps_sym],
+                           [self._J, ca.gradient(self._J, self._theta)], ["theta", "eps"], ["J", "dJ"])
+
+    def _level(self, eps):
+        return self.eps if eps is None else float(eps)
 
     def __call__(self, theta, eps: float | None = None):
-        out = self.fn(np.asarray(theta, dtype=float), self.eps if eps is None else float(eps))
+        out = self.fn(np.asarray(theta, dtype=float), self._level(eps))
         return (float(out[0]), np.asarray(out[1]).ravel(), np.asarray(out[2]).ravel(), np.asarray(out[3]))
 
     def value(self, theta, eps: float | None = None) -> float:
-        return float(self.value_fn(np.asarray(theta, dtype=float), self.eps if eps is None else float(eps)))
+        return float(self.value_fn(np.asarray(theta, dtype=float), self._level(eps))[0])
 
     def gradient(self, theta, eps: float | None = None) -> tuple[float, np.ndarray]:
         """(objective, its gradient in theta), without the constraints: what a caller of the
         objective alone needs (``gradient_fn`` takes ``eps`` as its second input, like every
         function here; this supplies the default level)."""
-        J, dJ = self.gradient_fn(np.asarray(theta, dtype=float), self.eps if eps is None else float(eps))
+        J, dJ = self.gradient_fn(np.asarray(theta, dtype=float), self._level(eps))
         return float(J), np.asarray(dJ).ravel()
 
 
@@ -163,14 +180,7 @@ def build_smooth_objective(problem: TuningProblem, theta0: np.ndarray, eps: floa
     x0 = ca.DM(model.initial_state())
     X_all, Y_all = traj.map(n_pulses, "thread", threads)(x0, p, U_all)
     J, G = _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, design0, options, eps_sym)
-    # one reverse sweep with 1 + len(G) directions gives the gradient and the constraint Jacobian
-    jac = ca.jacobian(ca.vertcat(J, G), theta)
-    fn = ca.Function("smooth_objective", [theta, eps_sym], [J, jac[0, :].T, G, jac[1:, :]],
-                     ["theta", "eps"], ["J", "dJ", "g", "dg"])
-    value_fn = ca.Function("smooth_objective_value", [theta, eps_sym], [J], ["theta", "eps"], ["J"])
-    gradient_fn = ca.Function("smooth_objective_gradient", [theta, eps_sym], [J, ca.gradient(J, theta)],
-                              ["theta", "eps"], ["J", "dJ"])
-    return SmoothStudyObjective(fn, value_fn, gradient_fn, [v.name for v in variables], problem, float(eps))
+    return SmoothStudyObjective(theta, eps_sym, J, G, [v.name for v in variables], problem, float(eps))
 
 
 def _objective_graph(problem, objective, model, p, X_all, Y_all, sim_exact, design0, options, eps):
