@@ -131,6 +131,7 @@ class TuningResult:
 
 def tune(study, *, method: str = "blackbox", gradient_from: str | None = None,
          smoothing: str | Sequence[float] | None = None, iterations: int | None = None, jit: bool | None = None,
+         solver: str | None = None,
          storage: str | None = None, results_dir: str | Path | None = None, n_trials: int | None = None,
          timeout_s: float | None = None, n_jobs: int = 1, seed: int | None = None, backend: str = "processes",
          scheduler: str | None = None, heartbeat_interval_s: int | None = None, grace_period_s: int | None = None,
@@ -141,8 +142,9 @@ def tune(study, *, method: str = "blackbox", gradient_from: str | None = None,
 
     ``method``: :data:`METHODS`. The gradient options ``gradient_from`` (``differences``, the
     default, or ``smooth``), ``smoothing`` (smooth: the continuation schedule, positive eps as
-    numbers or ``"0.3,0.1"``; default 0.1), ``iterations`` (default 20) and ``jit`` (smooth:
-    compile the reverse-mode step; default True) are refused for a black-box run, never ignored.
+    numbers or ``"0.3,0.1"``; default 0.1), ``iterations`` (default 20), ``jit`` (smooth:
+    compile the reverse-mode step; default True) and ``solver`` (smooth: ``slsqp``, the default,
+    or ``ipopt``) are refused for a black-box run, never ignored.
     ``storage``: an Optuna storage URL or journal file (default: the study's, else
     ``<results_dir>/<name>/journal.log``). ``n_trials``: the study's total (default: its
     budget); ``timeout_s``: stop starting trials (or gradient levels) past it. ``seed`` replaces
@@ -181,17 +183,18 @@ def tune(study, *, method: str = "blackbox", gradient_from: str | None = None,
                                             "not on Dask")
     if not gradient:
         for option, value in (("--gradient-from", gradient_from), ("--smoothing", smoothing),
-                              ("--iterations", iterations), ("--jit/--no-jit", jit)):
+                              ("--iterations", iterations), ("--jit/--no-jit", jit), ("--solver", solver)):
             if value is not None:
                 raise InputError(option, "applies to the gradient paths only: add --gradient or --hybrid")
         ostudy, spent = _run_blackbox(definition, url, n_trials, timeout_s, n_jobs, backend, scheduler,
                                       heartbeat_interval_s, grace_period_s, progress, allow_changed_problem)
         trial = None
     else:
-        schedule = check_gradient_options(definition, gradient_from or "differences", smoothing)
+        schedule = check_gradient_options(definition, gradient_from or "differences", smoothing, solver)
         ostudy, trial = _run_gradient(definition, url, where, method == "hybrid", gradient_from or "differences",
                                       schedule, 20 if iterations is None else iterations,
-                                      True if jit is None else jit, n_jobs, timeout_s, allow_changed_problem, echo)
+                                      True if jit is None else jit, n_jobs, timeout_s, allow_changed_problem, echo,
+                                      solver or "slsqp")
         spent = False
     _record_paper_design(ostudy, definition)
     return _result(ostudy, definition, method, url, time.perf_counter() - started, trial, spent)
@@ -229,10 +232,10 @@ def check_distributed_options(url: str, backend: str, scheduler: str | None, hea
                                                "else live trials look stale")
 
 
-def check_gradient_options(definition, gradient_from: str, smoothing) -> list[float]:
+def check_gradient_options(definition, gradient_from: str, smoothing, solver: str | None = None) -> list[float]:
     """The smoothing schedule of a gradient run; the smooth gradient runs the nominal m50 model
-    only, and only it has smoothing levels."""
-    from seattune.optimize.gradient import DEFAULT_SCHEDULE
+    only, and only it has smoothing levels and a choice of solver."""
+    from seattune.optimize.gradient import DEFAULT_SCHEDULE, SOLVERS
 
     if gradient_from not in GRADIENT_FROM:
         raise InputError("--gradient-from", f"{gradient_from!r}: expected 'differences' or 'smooth'")
@@ -244,6 +247,11 @@ def check_gradient_options(definition, gradient_from: str, smoothing) -> list[fl
                                                   "[faults] (use --gradient-from differences)")
     if gradient_from == "differences" and smoothing is not None:
         raise InputError("--smoothing", f"{smoothing!r}: only --gradient-from smooth has smoothing levels")
+    if solver is not None and gradient_from == "differences":
+        raise InputError("--solver", f"{solver!r}: only --gradient-from smooth has a choice of solver (the "
+                                     "differences path is a trust region)")
+    if solver is not None and solver not in SOLVERS:
+        raise InputError("--solver", f"{solver!r}: expected one of {', '.join(SOLVERS)}")
     try:
         if smoothing is None:
             return list(DEFAULT_SCHEDULE)
@@ -274,7 +282,7 @@ def _run_blackbox(definition, url, n_trials, timeout_s, n_jobs, backend, schedul
 
 
 def _run_gradient(definition, url, where, hybrid, gradient_from, schedule, iterations, jit, n_jobs, timeout_s,
-                  allow_changed_problem, echo):
+                  allow_changed_problem, echo, solver="slsqp"):
     import optuna
 
     from seattune.errors import Fault
@@ -289,7 +297,7 @@ def _run_gradient(definition, url, where, hybrid, gradient_from, schedule, itera
                                      allow_changed_problem=allow_changed_problem, echo=echo)
         else:
             trial = run_gradient(definition, storage_url=url, hybrid=hybrid, schedule=schedule,
-                                 max_iterations=iterations, jit=jit, timeout_s=timeout_s,
+                                 max_iterations=iterations, jit=jit, timeout_s=timeout_s, solver=solver,
                                  allow_changed_problem=allow_changed_problem, echo=echo)
     except (Fault, InputError):  # already one line naming where
         raise

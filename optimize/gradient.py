@@ -1,7 +1,7 @@
-"""Gradient-based tuning: SLSQP on the smooth objective with smoothing continuation.
+"""Gradient-based tuning: SLSQP or IPOPT on the smooth objective with smoothing continuation.
 
 Start from the paper's parameters (the model defaults) or, in hybrid mode, from the best
-feasible black-box trial of the same study; run scipy's SLSQP (bounds and the smooth
+feasible black-box trial of the same study; run scipy's SLSQP or IPOPT (bounds and the smooth
 constraints, exact gradients from CasADi's reverse mode) for each smoothing level of the
 schedule (start smooth, tighten); re-evaluate the result with the exact model and add it to the
 same Optuna study (``origin = "gradient"``), so one database holds every result.
@@ -123,22 +123,30 @@ def better(new: tuple[float, float], old: tuple[float, float], tol: float = 1e-9
     return new[1] < old[1] - tol
 
 
+SOLVERS = ("slsqp", "ipopt")
+"""The NLP solvers of a smoothing level: scipy's SLSQP (the objective, its gradient, the
+constraints and their Jacobian from one call per iterate) or IPOPT through CasADi's ``nlpsol``
+(interior point, limited-memory Hessian; CasADi builds its own derivative functions of the
+same smooth objective)."""
+
+
 def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = False,
                  schedule: Sequence[float] = DEFAULT_SCHEDULE, max_iterations: int = 20,
-                 jit: bool = True, allow_changed_problem: bool = False,
+                 jit: bool = True, allow_changed_problem: bool = False, solver: str = "slsqp",
                  echo=print, timeout_s: float | None = None) -> optuna.trial.FrozenTrial:
-    """SLSQP per smoothing level in the unit box (each variable scaled to [0, 1] by its bounds),
-    printing each iteration; each level's result is evaluated with the exact model and recorded
-    in the study as it finishes (``origin = "gradient"``, user attributes ``level_eps`` and
-    ``accepted``), and accepted only if it improves the exact objective (feasibility first,
-    :func:`better`); the next level starts from the last accepted point. Returns the best
-    recorded trial (the last accepted one, else the last level's). ``timeout_s``: past it, the
-    level under way stops at its last iterate (which is evaluated and recorded as above) and no
-    further level starts."""
+    """``solver`` (:data:`SOLVERS`) per smoothing level in the unit box (each variable scaled to
+    [0, 1] by its bounds), printing each iteration (IPOPT: each level's summary); each level's
+    result is evaluated with the exact model and recorded in the study as it finishes
+    (``origin = "gradient"``, user attributes ``level_eps``, ``solver`` and ``accepted``), and
+    accepted only if it improves the exact objective (feasibility first, :func:`better`); the
+    next level starts from the last accepted point: a homotopy in eps checked on the exact model
+    at every level. Returns the best recorded trial (the last accepted one, else the last
+    level's). ``timeout_s``: past it, the level under way stops at its last iterate (which is
+    evaluated and recorded as above) and no further level starts."""
     import time
 
-    from scipy.optimize import minimize
-
+    if solver not in SOLVERS:
+        raise InputError("--solver", f"{solver!r}: expected one of {', '.join(SOLVERS)}")
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
 
     ostudy, design, origin = prepare(study, storage_url, hybrid, allow_changed_problem)
@@ -156,41 +164,8 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
             echo(f"time limit reached: level eps {eps:g} not started")
             break
         obj = build_smooth_objective(problem, lo + span * u, eps, jit=jit)  # compiled once (eps is an input)
-        cache: dict = {}
-
-        def evaluate(z):
-            key = tuple(np.round(z, 14))
-            if key not in cache:
-                if deadline is not None and time.monotonic() > deadline:
-                    raise OutOfTime
-                cache.clear()
-                J, dJ, g, dg = obj(lo + span * np.asarray(z), eps)
-                cache[key] = (J, dJ * span, g, dg * span[None, :])
-            return cache[key]
-
-        cons, offset = [], None
-        if evaluate(u)[2].size:
-            offset = constraint_offset(problem, lo + span * u, evaluate(u)[2])
-            cons = [{"type": "ineq", "fun": lambda z, o=offset: -(evaluate(z)[2] - o),
-                     "jac": lambda z: -evaluate(z)[3]}]
-        iteration = [0]
-        last = [u.copy()]
-
-        def progress(z):
-            iteration[0] += 1
-            last[0] = np.array(z)
-            J, _, g, _ = evaluate(z)
-            worst = float(np.max(g - offset)) if offset is not None else float("nan")
-            echo(f"eps {eps:g} iteration {iteration[0]}: smooth objective {sign * J:.6f}, "
-                 f"largest smooth constraint {worst:.4g}")
-
-        try:
-            res = minimize(lambda z: evaluate(z)[0], u, jac=lambda z: evaluate(z)[1], method="SLSQP",
-                           bounds=[(0.0, 1.0)] * u.size, constraints=cons, callback=progress,
-                           options={"maxiter": max_iterations, "ftol": 1e-7})
-            u_new, nit, message = np.clip(res.x, 0.0, 1.0), int(res.nit), str(res.message)
-        except OutOfTime:
-            u_new, nit, message = np.clip(last[0], 0.0, 1.0), iteration[0], "time limit: last iterate"
+        level = _ipopt_level if solver == "ipopt" else _slsqp_level
+        u_new, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo)
         fun = obj.value(lo + span * u_new, eps)
         ev_new = problem.evaluate(to_design(u_new))
         cand = (violation(problem, ev_new.constraints), sign * ev_new.values[0])
@@ -199,15 +174,87 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
              f"{sign * current[1]:.6f} (violation {current[0]:.4g}): {'accepted' if accepted else 'rejected'} "
              f"({nit} iterations, {message})")
         log.info("eps %.3g: exact %.6g, %s", eps, ev_new.values[0], "accepted" if accepted else "rejected")
-        history.append({"eps": eps, "smooth_objective": float(sign * fun), "iterations": nit,
+        history.append({"eps": eps, "solver": solver, "smooth_objective": float(sign * fun), "iterations": nit,
                         "message": message, "exact_objective": float(ev_new.values[0]),
                         "violation": cand[0], "accepted": accepted})
         last_trial = record_trial(ostudy, study, problem, to_design(u_new), ev_new, {
             "origin": "gradient", "start": origin, "schedule": list(schedule), "history": list(history),
-            "level_eps": eps, "accepted": accepted, "pulses": compact_pulses(ev_new)})
+            "level_eps": eps, "solver": solver, "accepted": accepted, "pulses": compact_pulses(ev_new)})
         if accepted:
             u, current, best_trial = u_new, cand, last_trial
     return best_trial or last_trial
+
+
+def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo):
+    """One smoothing level by SLSQP from ``u``: (end point, iterations, message)."""
+    import time
+
+    from scipy.optimize import minimize
+
+    cache: dict = {}
+
+    def evaluate(z):
+        key = tuple(np.round(z, 14))
+        if key not in cache:
+            if deadline is not None and time.monotonic() > deadline:
+                raise OutOfTime
+            cache.clear()
+            J, dJ, g, dg = obj(lo + span * np.asarray(z), eps)
+            cache[key] = (J, dJ * span, g, dg * span[None, :])
+        return cache[key]
+
+    cons, offset = [], None
+    if evaluate(u)[2].size:
+        offset = constraint_offset(problem, lo + span * u, evaluate(u)[2])
+        cons = [{"type": "ineq", "fun": lambda z, o=offset: -(evaluate(z)[2] - o),
+                 "jac": lambda z: -evaluate(z)[3]}]
+    iteration = [0]
+    last = [u.copy()]
+
+    def progress(z):
+        iteration[0] += 1
+        last[0] = np.array(z)
+        J, _, g, _ = evaluate(z)
+        worst = float(np.max(g - offset)) if offset is not None else float("nan")
+        echo(f"eps {eps:g} iteration {iteration[0]}: smooth objective {sign * J:.6f}, "
+             f"largest smooth constraint {worst:.4g}")
+
+    try:
+        res = minimize(lambda z: evaluate(z)[0], u, jac=lambda z: evaluate(z)[1], method="SLSQP",
+                       bounds=[(0.0, 1.0)] * u.size, constraints=cons, callback=progress,
+                       options={"maxiter": max_iterations, "ftol": 1e-7})
+        return np.clip(res.x, 0.0, 1.0), int(res.nit), str(res.message)
+    except OutOfTime:
+        return np.clip(last[0], 0.0, 1.0), iteration[0], "time limit: last iterate"
+
+
+def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo):
+    """One smoothing level by IPOPT from ``u`` (``nlpsol``, limited-memory Hessian, the smooth
+    constraints offset to the exact ones at ``u`` as for SLSQP, the wall time left as IPOPT's
+    ``max_wall_time``): (end point, iterations, IPOPT's return status)."""
+    import time
+
+    import casadi as ca
+
+    z = ca.MX.sym("z", u.size)
+    J, G = obj.value_fn(ca.DM(lo) + ca.DM(span) * z, eps)
+    nlp = {"x": z, "f": J}
+    offset = None
+    if G.numel():
+        offset = constraint_offset(problem, lo + span * u, np.asarray(obj.value_fn(lo + span * u, eps)[1]).ravel())
+        nlp["g"] = G - ca.DM(offset)
+    opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iterations),
+            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+    if deadline is not None:
+        opts["ipopt.max_wall_time"] = max(1.0, deadline - time.monotonic())
+    nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)
+    bounds = {"lbg": -np.inf, "ubg": 0.0} if offset is not None else {}
+    res = nlpsolver(x0=u, lbx=0.0, ubx=1.0, **bounds)
+    stats = nlpsolver.stats()
+    u_new = np.clip(np.asarray(res["x"]).ravel(), 0.0, 1.0)
+    worst = float(np.max(np.asarray(res["g"]))) if offset is not None else float("nan")
+    echo(f"eps {eps:g} IPOPT: smooth objective {sign * float(res['f']):.6f}, largest smooth constraint {worst:.4g}")
+    return u_new, int(stats.get("iter_count", 0)), str(stats.get("return_status", "unknown"))
 
 
 class OutOfTime(Exception):

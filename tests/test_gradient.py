@@ -197,3 +197,41 @@ def test_ad_gradient_is_the_derivative_of_the_smooth_objective_at_the_default_le
         angle = np.degrees(np.arccos(np.clip(ad @ fd / (np.linalg.norm(ad) * np.linalg.norm(fd)), -1, 1)))
         ratio = np.linalg.norm(ad) / np.linalg.norm(fd)
         assert angle < 1.0 and abs(ratio - 1) < 0.01, (eps, h, angle, ratio, ad, fd)
+
+
+def test_ipopt_level_finds_the_analytic_minimum_in_the_unit_box():
+    """The IPOPT level on a known problem: f(theta) = (theta_0 - 2)^2 + 10 (theta_1 - theta_0^2)^2
+    over theta in [0, 3] x [0, 10] (the unit box scales by lo, span) has its minimum at
+    (2, 4); with the upper bound of theta_0 at 1.5 it is (1.5, 2.25), on the bound."""
+    import casadi as ca
+
+    from seattune.optimize.gradient import _ipopt_level
+
+    class Analytic:  # the SmoothStudyObjective interface the level uses: value_fn(theta, eps) -> (J, g)
+        theta = ca.MX.sym("theta", 2)
+        eps = ca.MX.sym("eps")
+        J = (theta[0] - 2) ** 2 + 10 * (theta[1] - theta[0] ** 2) ** 2 + 0 * eps
+        value_fn = ca.Function("f", [theta, eps], [J, ca.MX.zeros(0)])
+
+    for hi, expected in ((3.0, (2.0, 4.0)), (1.5, (1.5, 2.25))):
+        lo, span = np.array([0.0, 0.0]), np.array([hi, 10.0])
+        u, nit, status = _ipopt_level(Analytic(), None, np.array([0.2, 0.2]), lo, span, 0.1, 1.0, 200, None,
+                                      lambda line: None)
+        assert status == "Solve_Succeeded", status
+        np.testing.assert_allclose(lo + span * u, expected, atol=1e-5)
+        assert 0 < nit < 200
+
+
+@pytest.mark.slow
+def test_ipopt_solver_runs_a_level_checked_on_the_exact_model(tmp_path):
+    f = _study(tmp_path, "ipo")
+    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--gradient", "--gradient-from", "smooth",
+                                 "--smoothing", "0.1", "--iterations", "2", "--solver", "ipopt", "--no-jit"])
+    assert r.exit_code == 0, r.output
+    assert "eps 0.1 IPOPT: smooth objective" in r.output and ("accepted" in r.output or "rejected" in r.output)
+    st = optuna.load_study(study_name="ipo", storage=optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "ipo" / "journal.log"))))
+    (level,) = [t for t in st.trials if t.user_attrs.get("origin") == "gradient"]
+    assert level.user_attrs["solver"] == "ipopt" and level.user_attrs["history"][0]["iterations"] <= 2
+    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--gradient", "--solver", "ipopt"])
+    assert r.exit_code != 0 and "--solver" in r.output and "only --gradient-from smooth" in r.output

@@ -48,12 +48,15 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
 @click.option("--gradient-from", "gradient_from", type=click.Choice(["differences", "smooth"]),
               default="differences", show_default=True,
               help="differences: trust region on the exact model, gradients by central differences "
-                   "(--n-jobs processes); smooth: SLSQP on the smooth model's AD gradient per smoothing level "
-                   "(on the shipped studies that gradient does not point where the exact objective goes).")
+                   "(--n-jobs processes); smooth: SLSQP or IPOPT (--solver) on the smooth model's AD gradient "
+                   "per smoothing level, each level's result checked on the exact model.")
 @click.option("--smoothing", default=None,
               help="--gradient-from smooth: smoothing continuation schedule (comma-separated eps) [default: 0.1].")
 @click.option("--iterations", type=click.IntRange(min=1), default=20, show_default=True,
-              help="Trust-region iterations, or SLSQP iterations per smoothing level.")
+              help="Trust-region iterations, or SLSQP/IPOPT iterations per smoothing level.")
+@click.option("--solver", type=click.Choice(["slsqp", "ipopt"]), default=None,
+              help="--gradient-from smooth: the solver of each smoothing level, scipy's SLSQP or IPOPT "
+                   "(CasADi nlpsol, limited-memory Hessian) [default: slsqp].")
 @click.option("--jit/--no-jit", default=True, show_default=True,
               help="--gradient-from smooth: compile the reverse-mode step (minutes once; faster evaluations).")
 @click.option("--allow-changed-problem", is_flag=True,
@@ -62,7 +65,7 @@ STORAGE = click.option("--storage", default=None, callback=check_storage,
 @RESULTS
 @click.pass_context
 def tune(ctx, study_file, storage, n_trials, seed, timeout_s, n_jobs, backend, scheduler, heartbeat_s, grace_s, gradient,
-         hybrid, gradient_from, smoothing, iterations, jit, allow_changed_problem, results_dir):
+         hybrid, gradient_from, smoothing, iterations, solver, jit, allow_changed_problem, results_dir):
     """Run or resume a tuning study (running it again continues where it stopped).
 
     Several commands, on one machine or several, may run on one PostgreSQL storage at once:
@@ -76,7 +79,7 @@ def tune(ctx, study_file, storage, n_trials, seed, timeout_s, n_jobs, backend, s
     if gradient and hybrid:
         raise InputError("--gradient", "given with --hybrid: choose one (--hybrid starts from the best black-box trial)")
     given = {n: ctx.params[n] if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE else None
-             for n in ("gradient_from", "iterations", "jit")}
+             for n in ("gradient_from", "iterations", "jit", "solver")}
     try:
         result = run(study_file, method="hybrid" if hybrid else "gradient" if gradient else "blackbox",
                      smoothing=smoothing, **given, storage=storage, results_dir=results_dir, n_trials=n_trials,
