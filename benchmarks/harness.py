@@ -13,7 +13,8 @@ gradient_build_s       building that objective and its gradient (the AD graph ov
                        jitted step and its reverse compiled with gcc); gradient_first_call_s: the
                        first gradient evaluation after it (CasADi's lazy set-up)
 solve_ivp_over_ours    scipy solve_ivp (LSODA) on the same right-hand side at the tolerance that
-                       reproduces our criteria within 1 %, over our time
+                       reproduces our criteria within 1 %, over our time, on SN16 with the
+                       passive seat (REFERENCE_SEAT; our time there: reference_one_pulse_s)
 cvodes_over_ours       the same through CasADi's cvodes
 two_workers_speedup    trials per minute of the quickstart study, 2 workers over 1
 cold_start_s / warm_start_s  process start to the first finished simulation, without / with the
@@ -46,6 +47,14 @@ import numpy as np
 TARGETS = {"one_pulse_s": ("<=", 0.020), "pulse_set_s": ("<=", 0.40), "gradient_over_objective": ("<=", 3.0),
            "solve_ivp_over_ours": (">=", 20.0), "cvodes_over_ours": (">=", 2.0),
            "two_workers_speedup": (">=", 1.7), "warm_start_s": ("<=", 2.0), "cold_start_s": ("", None)}
+
+
+REFERENCE_SEAT = "passive"
+"""The seat the references are timed on. On the semiactive seat no tolerance reproduces our
+criteria within 1 %: the sampled controller's release, one 0.1 ms period earlier or later, moves
+them by up to 1.4 % (docs/model.md, "The effective mass held at release"), and cvodes converges
+to criteria 1.0-1.2 % from ours at every rtol from 1e-3 to 1e-7 (SN16, NIC and Fsh+). On the
+passive seat it reproduces them within 0.05 % from rtol 1e-5."""
 
 
 def _median_time(fn, repeat: int) -> float:
@@ -218,16 +227,20 @@ def run_benchmarks(repeat: int = 5, log=print, workers_trials: int = 40, quick: 
     out["pulse_set_s"] = _median_time(lambda: evaluate_pulses("semiactive", {}, pulses), repeat)
     log(f"pulse_set_s {out['pulse_set_s']:.3f} ({len(pulses)} pulses)")
     out.update(gradient_timing(quick=quick, repeat=max(1, repeat // 2), log=log))
-    ours = compute_criteria(sim.run(pulse).timeseries).as_dict()
+    if not quick:  # the references on the passive seat (REFERENCE_SEAT)
+        ref_sim = simulator(REFERENCE_SEAT)
+        out["reference_one_pulse_s"] = _median_time(lambda: ref_sim.run(pulse), repeat)
+        ours = compute_criteria(ref_sim.run(pulse).timeseries).as_dict()
     for key, runner, tols in (() if quick else (
-            ("cvodes_over_ours", lambda r: reference_timeseries(sim, pulse, rtol=r, atol=r * 1e-2), (1e-3, 1e-4, 1e-5, 1e-6)),
-            ("solve_ivp_over_ours", lambda r: solve_ivp_timeseries(sim, pulse, r), (1e-3, 1e-4, 1e-5)))):
+            ("cvodes_over_ours", lambda r: reference_timeseries(ref_sim, pulse, rtol=r, atol=r * 1e-2),
+             (1e-3, 1e-4, 1e-5, 1e-6)),
+            ("solve_ivp_over_ours", lambda r: solve_ivp_timeseries(ref_sim, pulse, r), (1e-3, 1e-4, 1e-5)))):
         for rtol in tols:
             t = time.perf_counter()
             ts = runner(rtol)
             elapsed = time.perf_counter() - t
             if _criteria_close(compute_criteria(ts).as_dict(), ours):
-                out[key] = elapsed / out["one_pulse_s"]
+                out[key] = elapsed / out["reference_one_pulse_s"]
                 out[key.replace("_over_ours", "_rtol")] = rtol
                 break
         else:

@@ -10,8 +10,8 @@ gradient path's start):
   differences, the pulses over ``--n-jobs`` processes) from the paper's parameters until the
   budget; iterations without limit. It is deterministic: its seed changes nothing.
 * ``hybrid``: TPE for half the budget, then the trust region from the best feasible trial.
-* ``smooth``: (not in the default list) SLSQP on the smooth model's AD gradient
-  (``run_gradient``, the default schedule); its compile time counts.
+* ``smooth``, ``ipopt``: SLSQP or IPOPT on the smooth model's AD gradient (``run_gradient``,
+  the default schedule, 20 iterations a level); the build of the smooth objective counts.
 
 The curve of a method is the best feasible exact objective over its completed trials (every
 exact evaluation: the trust region's probes too) by the time each completed, counted from the
@@ -36,7 +36,7 @@ import sys
 import time
 from pathlib import Path
 
-METHODS = ("tpe", "cmaes", "gradient", "hybrid", "smooth")
+METHODS = ("tpe", "cmaes", "gradient", "hybrid", "smooth", "ipopt")
 TABLE_MINUTES = (1, 3, 10)
 DEFAULT_STUDY = Path(__file__).resolve().parents[1] / "studies" / "semiactive_controller.toml"
 
@@ -76,8 +76,9 @@ def run_one(study_file: str, method: str, seed: int, budget_s: float, out: Path,
         run_study(study, storage_url=url, timeout_s=budget_s, n_jobs=n_jobs, progress=False)
     elif method == "gradient":
         run_trust_region(study, storage_url=url, n_jobs=n_jobs, max_iterations=10**6, timeout_s=budget_s, echo=echo)
-    elif method == "smooth":
-        run_gradient(study, storage_url=url, timeout_s=budget_s, echo=echo)
+    elif method in ("smooth", "ipopt"):
+        run_gradient(study, storage_url=url, timeout_s=budget_s, echo=echo,
+                     solver="ipopt" if method == "ipopt" else "slsqp")
     else:
         run_study(study, storage_url=url, timeout_s=budget_s / 2, n_jobs=n_jobs, progress=False)
         run_trust_region(study, storage_url=url, hybrid=True, n_jobs=n_jobs, max_iterations=10**6,
@@ -140,7 +141,7 @@ def plot(results: list[dict], path: Path, title: str) -> None:
     from seattune import _io
 
     fig, ax = plt.subplots(figsize=(8, 5))
-    colours = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")))
+    colours = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")))
     for r in results:
         pts = [(p["t_s"], p["best_feasible"]) for p in r["trials"] if p["best_feasible"] is not None]
         if not pts:

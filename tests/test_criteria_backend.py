@@ -17,7 +17,7 @@ from seattune.scoring import rules
 from seattune.scoring.euroncap import CriterionLimits, LimitSet, load_protocol, score
 
 # under pytest-xdist on one worker with the other tests of the smooth model (group "smooth"):
-# its compiled steps and CFC filter matrices are built once in that process (lru caches)
+# its compiled steps and CFC filter functions are built once in that process (lru caches)
 pytestmark = pytest.mark.xdist_group("smooth")
 
 

@@ -14,7 +14,7 @@ from seattune.optimize.gradient import better, violation
 from seattune.optimize.study import load_study
 
 # under pytest-xdist on one worker with the other tests of the smooth model (group "smooth"):
-# its compiled steps and CFC filter matrices are built once in that process (lru caches)
+# its compiled steps and CFC filter functions are built once in that process (lru caches)
 pytestmark = pytest.mark.xdist_group("smooth")
 
 CONSTRAINTS = "\n[constraints]\nmax_seatpan_stroke_cm = 12.0\nmax_seatback_rotation_deg = 32.0\nno_capping = true\n"
