@@ -9,6 +9,7 @@ same Optuna study (``origin = "gradient"``), so one database holds every result.
 
 from __future__ import annotations
 
+import functools
 import logging
 from typing import Sequence
 
@@ -230,8 +231,8 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
 
 def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo):
     """One smoothing level by IPOPT from ``u`` (``nlpsol``, limited-memory Hessian, the smooth
-    constraints offset to the exact ones at ``u`` as for SLSQP, the wall time left as IPOPT's
-    ``max_wall_time``): (end point, iterations, IPOPT's return status)."""
+    constraints offset to the exact ones at ``u`` as for SLSQP; past ``deadline`` its iteration
+    callback stops it at the iterate it has): (end point, iterations, IPOPT's return status)."""
     import time
 
     import casadi as ca
@@ -245,9 +246,12 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         nlp["g"] = G - ca.DM(offset)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iterations),
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
-    if deadline is not None:
-        opts["ipopt.max_wall_time"] = max(1.0, deadline - time.monotonic())
-    nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)
+    watch = _iteration_watch(u.size, int(G.numel()), deadline, eps, sign, echo)
+    opts["iteration_callback"] = watch
+    nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)  # builds IPOPT's derivative functions
+    if deadline is not None and time.monotonic() > deadline:
+        echo(f"eps {eps:g} IPOPT: time limit reached while building its derivative functions: not started")
+        return u.copy(), 0, "time limit: not started"
     bounds = {"lbg": -np.inf, "ubg": 0.0} if offset is not None else {}
     res = nlpsolver(x0=u, lbx=0.0, ubx=1.0, **bounds)
     stats = nlpsolver.stats()
@@ -255,6 +259,58 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
     worst = float(np.max(np.asarray(res["g"]))) if offset is not None else float("nan")
     echo(f"eps {eps:g} IPOPT: smooth objective {sign * float(res['f']):.6f}, largest smooth constraint {worst:.4g}")
     return u_new, int(stats.get("iter_count", 0)), str(stats.get("return_status", "unknown"))
+
+
+@functools.lru_cache(maxsize=1)
+def _ipopt_iterations_class():
+    import casadi as ca
+
+    class IpoptIterations(ca.Callback):
+        """IPOPT's iteration callback: prints each iterate as the SLSQP path does and asks IPOPT to
+        stop (``User_Requested_Stop``) once ``deadline`` (time.monotonic) has passed."""
+
+        def __init__(self, nx, ng, deadline, eps, sign, echo):
+            ca.Callback.__init__(self)
+            self.nx, self.ng, self.deadline, self.eps, self.sign, self.echo = nx, ng, deadline, eps, sign, echo
+            self.iteration = -1  # IPOPT reports its start as iteration 0
+            self.construct("ipopt_iterations", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "ret"
+
+        def get_sparsity_in(self, i):
+            name = ca.nlpsol_out(i)
+            if name == "f":
+                return ca.Sparsity.scalar()
+            if name in ("x", "lam_x"):
+                return ca.Sparsity.dense(self.nx)
+            if name in ("g", "lam_g"):
+                return ca.Sparsity.dense(self.ng)
+            return ca.Sparsity(0, 0)
+
+        def eval(self, arg):
+            import time
+
+            self.iteration += 1
+            worst = float(np.max(np.asarray(arg[ca.nlpsol_out().index("g")]))) if self.ng else float("nan")
+            self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
+                      f"{self.sign * float(arg[ca.nlpsol_out().index('f')]):.6f}, largest smooth constraint {worst:.4g}")
+            return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
+
+    return IpoptIterations
+
+
+def _iteration_watch(*args):
+    return _ipopt_iterations_class()(*args)
 
 
 class OutOfTime(Exception):

@@ -220,6 +220,12 @@ def test_ipopt_level_finds_the_analytic_minimum_in_the_unit_box():
         assert status == "Solve_Succeeded", status
         np.testing.assert_allclose(lo + span * u, expected, atol=1e-5)
         assert 0 < nit < 200
+    import time
+
+    lines = []
+    u0 = np.array([0.2, 0.2])
+    u, nit, status = _ipopt_level(Analytic(), None, u0, lo, span, 0.1, 1.0, 200, time.monotonic() - 1.0, lines.append)
+    assert (status, nit) == ("time limit: not started", 0) and np.array_equal(u, u0) and "not started" in lines[-1]
 
 
 @pytest.mark.slow
@@ -229,6 +235,7 @@ def test_ipopt_solver_runs_a_level_checked_on_the_exact_model(tmp_path):
                                  "--smoothing", "0.1", "--iterations", "2", "--solver", "ipopt", "--no-jit"])
     assert r.exit_code == 0, r.output
     assert "eps 0.1 IPOPT: smooth objective" in r.output and ("accepted" in r.output or "rejected" in r.output)
+    assert "eps 0.1 IPOPT iteration 0: smooth objective" in r.output  # the start, then each iterate
     st = optuna.load_study(study_name="ipo", storage=optuna.storages.JournalStorage(
         optuna.storages.journal.JournalFileBackend(str(tmp_path / "ipo" / "journal.log"))))
     (level,) = [t for t in st.trials if t.user_attrs.get("origin") == "gradient"]
