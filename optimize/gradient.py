@@ -238,25 +238,24 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
     import casadi as ca
 
     z = ca.MX.sym("z", u.size)
-    J, G = obj.value_fn(ca.DM(lo) + ca.DM(span) * z, eps)
-    nlp = {"x": z, "f": J}
+    nlp = obj.oracle(z, ca.DM(lo) + ca.DM(span) * z, eps)
+    n_g = nlp.numel_out(1)
     offset = None
-    if G.numel():
+    if n_g:
         offset = constraint_offset(problem, lo + span * u, np.asarray(obj.value_fn(lo + span * u, eps)[1]).ravel())
-        nlp["g"] = G - ca.DM(offset)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iterations),
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
-    watch = _iteration_watch(u.size, int(G.numel()), deadline, eps, sign, echo)
+    watch = _iteration_watch(u.size, n_g, offset, deadline, eps, sign, echo)
     opts["iteration_callback"] = watch
     nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)  # builds IPOPT's derivative functions
     if deadline is not None and time.monotonic() > deadline:
         echo(f"eps {eps:g} IPOPT: time limit reached while building its derivative functions: not started")
         return u.copy(), 0, "time limit: not started"
-    bounds = {"lbg": -np.inf, "ubg": 0.0} if offset is not None else {}
+    bounds = {"lbg": -np.inf, "ubg": offset} if offset is not None else {}  # g - offset <= 0
     res = nlpsolver(x0=u, lbx=0.0, ubx=1.0, **bounds)
     stats = nlpsolver.stats()
     u_new = np.clip(np.asarray(res["x"]).ravel(), 0.0, 1.0)
-    worst = float(np.max(np.asarray(res["g"]))) if offset is not None else float("nan")
+    worst = float(np.max(np.asarray(res["g"]).ravel() - offset)) if offset is not None else float("nan")
     echo(f"eps {eps:g} IPOPT: smooth objective {sign * float(res['f']):.6f}, largest smooth constraint {worst:.4g}")
     return u_new, int(stats.get("iter_count", 0)), str(stats.get("return_status", "unknown"))
 
@@ -269,9 +268,10 @@ def _ipopt_iterations_class():
         """IPOPT's iteration callback: prints each iterate as the SLSQP path does and asks IPOPT to
         stop (``User_Requested_Stop``) once ``deadline`` (time.monotonic) has passed."""
 
-        def __init__(self, nx, ng, deadline, eps, sign, echo):
+        def __init__(self, nx, ng, offset, deadline, eps, sign, echo):
             ca.Callback.__init__(self)
-            self.nx, self.ng, self.deadline, self.eps, self.sign, self.echo = nx, ng, deadline, eps, sign, echo
+            self.nx, self.ng, self.offset, self.deadline, self.eps, self.sign, self.echo = (nx, ng, offset, deadline,
+                                                                                         eps, sign, echo)
             self.iteration = -1  # IPOPT reports its start as iteration 0
             self.construct("ipopt_iterations", {})
 
@@ -301,7 +301,8 @@ def _ipopt_iterations_class():
             import time
 
             self.iteration += 1
-            worst = float(np.max(np.asarray(arg[ca.nlpsol_out().index("g")]))) if self.ng else float("nan")
+            g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
+            worst = float(np.max(g - self.offset)) if self.ng else float("nan")
             self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
                       f"{self.sign * float(arg[ca.nlpsol_out().index('f')]):.6f}, largest smooth constraint {worst:.4g}")
             return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]

@@ -57,10 +57,24 @@ class SmoothStudyObjective:
 
     @functools.cached_property
     def fn(self) -> ca.Function:
-        """(theta, eps) -> (J, dJ, g, dg): one reverse sweep with 1 + len(g) directions."""
-        jac = ca.jacobian(ca.vertcat(self._J, self._G), self._theta)
-        return ca.Function("smooth_objective", [self._theta, self._eps_sym], [self._J, jac[0, :].T, self._G, jac[1:, :]],
+        """(theta, eps) -> (J, dJ, g, dg): one reverse sweep with 1 + len(g) directions (reverse
+        mode by construction: forward mode through the compiled steps, which have only their
+        reverse, costs a reverse sweep per state and output of every step)."""
+        JG = ca.vertcat(self._J, self._G)
+        n = JG.numel()
+        rows = ca.reverse([JG], [self._theta], [[ca.DM.eye(n)[:, k]] for k in range(n)])
+        jacT = ca.horzcat(*[r[0] for r in rows])
+        return ca.Function("smooth_objective", [self._theta, self._eps_sym], [self._J, jacT[:, 0], self._G, jacT[:, 1:].T],
                            ["theta", "eps"], ["J", "dJ", "g", "dg"])
+
+    def oracle(self, z: ca.MX, theta: ca.MX, eps: float) -> ca.Function:
+        """(z, p) -> (J, g) at ``theta`` (an expression in ``z``) and level ``eps``, for
+        ``nlpsol``, with its derivatives in reverse mode (``ad_weight`` 1; see :attr:`fn`): IPOPT's
+        constraint Jacobian took 137 s a call on the quickstart's 4 variables in forward mode,
+        11.8 s in reverse."""
+        J, G = self.value_fn(theta, eps)
+        return ca.Function("smooth_nlp", [z, ca.MX.sym("p", 0)], [J, G], ["x", "p"], ["f", "g"],
+                           {"ad_weight": 1, "ad_weight_sp": 1})
 
     @functools.cached_property
     def gradient_fn(self) -> ca.Function:

@@ -206,12 +206,14 @@ def test_ipopt_level_finds_the_analytic_minimum_in_the_unit_box():
     import casadi as ca
 
     from seattune.optimize.gradient import _ipopt_level
+    from seattune.optimize.smooth_objective import SmoothStudyObjective
 
-    class Analytic:  # the SmoothStudyObjective interface the level uses: value_fn(theta, eps) -> (J, g)
+    class Analytic:  # the SmoothStudyObjective interface the level uses: value_fn(theta, eps) -> (J, g), oracle
         theta = ca.MX.sym("theta", 2)
         eps = ca.MX.sym("eps")
         J = (theta[0] - 2) ** 2 + 10 * (theta[1] - theta[0] ** 2) ** 2 + 0 * eps
         value_fn = ca.Function("f", [theta, eps], [J, ca.MX.zeros(0)])
+        oracle = SmoothStudyObjective.oracle
 
     for hi, expected in ((3.0, (2.0, 4.0)), (1.5, (1.5, 2.25))):
         lo, span = np.array([0.0, 0.0]), np.array([hi, 10.0])
