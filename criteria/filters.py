@@ -128,13 +128,14 @@ def cfc_filter(x: np.ndarray, dt: float, cfc: float, *, iso: bool = False) -> np
     return y[npad:npad + x.size].copy()
 
 
+@functools.lru_cache(maxsize=8)
 def cfc_filter_function(n: int, dt: float, cfc: float, *, iso: bool = False):
     """:func:`cfc_filter` of a 1 x ``n`` row as a CasADi function (SX), for the smooth objective
     to differentiate: the same odd-reflection pad, the same two passes of the Appendix C
     recursion (direct form II transposed, as :func:`scipy.signal.lfilter` runs it, each pass
     started in its steady state for its first value), the same cut. About 20 operations per
     sample, so a call and its reverse cost O(n) (the filter as an n x n matrix costs O(n^2)
-    per call and its reverse)."""
+    per call and its reverse). One function per (n, dt, CFC), however many channels call it."""
     import casadi as ca
 
     if n < 2:

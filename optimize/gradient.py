@@ -9,10 +9,10 @@ same Optuna study (``origin = "gradient"``), so one database holds every result.
 
 from __future__ import annotations
 
-import functools
 import logging
 from typing import Sequence
 
+import casadi as ca
 import numpy as np
 import optuna
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
@@ -136,7 +136,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
                  jit: bool = True, allow_changed_problem: bool = False, solver: str = "slsqp",
                  echo=print, timeout_s: float | None = None) -> optuna.trial.FrozenTrial:
     """``solver`` (:data:`SOLVERS`) per smoothing level in the unit box (each variable scaled to
-    [0, 1] by its bounds), printing each iteration (IPOPT: each level's summary); each level's
+    [0, 1] by its bounds), printing each iteration; each level's
     result is evaluated with the exact model and recorded in the study as it finishes
     (``origin = "gradient"``, user attributes ``level_eps``, ``solver`` and ``accepted``), and
     accepted only if it improves the exact objective (feasibility first, :func:`better`); the
@@ -235,8 +235,6 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
     callback stops it at the iterate it has): (end point, iterations, IPOPT's return status)."""
     import time
 
-    import casadi as ca
-
     z = ca.MX.sym("z", u.size)
     nlp = obj.oracle(z, ca.DM(lo) + ca.DM(span) * z, eps)
     n_g = nlp.numel_out(1)
@@ -245,7 +243,7 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         offset = constraint_offset(problem, lo + span * u, np.asarray(obj.value_fn(lo + span * u, eps)[1]).ravel())
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iterations),
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
-    watch = _iteration_watch(u.size, n_g, offset, deadline, eps, sign, echo)
+    watch = _IpoptIterations(u.size, n_g, offset, deadline, eps, sign, echo)  # kept alive through the solve
     opts["iteration_callback"] = watch
     nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)  # builds IPOPT's derivative functions
     if deadline is not None and time.monotonic() > deadline:
@@ -260,58 +258,49 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
     return u_new, int(stats.get("iter_count", 0)), str(stats.get("return_status", "unknown"))
 
 
-@functools.lru_cache(maxsize=1)
-def _ipopt_iterations_class():
-    import casadi as ca
+class _IpoptIterations(ca.Callback):
+    """IPOPT's iteration callback: prints each iterate as the SLSQP path does (the largest smooth
+    constraint less its ``offset``) and asks IPOPT to stop (``User_Requested_Stop``) once
+    ``deadline`` (time.monotonic) has passed."""
 
-    class IpoptIterations(ca.Callback):
-        """IPOPT's iteration callback: prints each iterate as the SLSQP path does and asks IPOPT to
-        stop (``User_Requested_Stop``) once ``deadline`` (time.monotonic) has passed."""
+    def __init__(self, nx, ng, offset, deadline, eps, sign, echo):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.offset, self.deadline = nx, ng, offset, deadline
+        self.eps, self.sign, self.echo = eps, sign, echo
+        self.iteration = -1  # IPOPT reports its start as iteration 0
+        self.construct("ipopt_iterations", {})
 
-        def __init__(self, nx, ng, offset, deadline, eps, sign, echo):
-            ca.Callback.__init__(self)
-            self.nx, self.ng, self.offset, self.deadline, self.eps, self.sign, self.echo = (nx, ng, offset, deadline,
-                                                                                         eps, sign, echo)
-            self.iteration = -1  # IPOPT reports its start as iteration 0
-            self.construct("ipopt_iterations", {})
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
 
-        def get_n_in(self):
-            return ca.nlpsol_n_out()
+    def get_n_out(self):
+        return 1
 
-        def get_n_out(self):
-            return 1
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
 
-        def get_name_in(self, i):
-            return ca.nlpsol_out(i)
+    def get_name_out(self, i):
+        return "ret"
 
-        def get_name_out(self, i):
-            return "ret"
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
 
-        def get_sparsity_in(self, i):
-            name = ca.nlpsol_out(i)
-            if name == "f":
-                return ca.Sparsity.scalar()
-            if name in ("x", "lam_x"):
-                return ca.Sparsity.dense(self.nx)
-            if name in ("g", "lam_g"):
-                return ca.Sparsity.dense(self.ng)
-            return ca.Sparsity(0, 0)
+    def eval(self, arg):
+        import time
 
-        def eval(self, arg):
-            import time
-
-            self.iteration += 1
-            g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
-            worst = float(np.max(g - self.offset)) if self.ng else float("nan")
-            self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
-                      f"{self.sign * float(arg[ca.nlpsol_out().index('f')]):.6f}, largest smooth constraint {worst:.4g}")
-            return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
-
-    return IpoptIterations
-
-
-def _iteration_watch(*args):
-    return _ipopt_iterations_class()(*args)
+        self.iteration += 1
+        out = dict(zip(ca.nlpsol_out(), arg))
+        worst = float(np.max(np.asarray(out["g"]).ravel() - self.offset)) if self.ng else float("nan")
+        self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
+                  f"{self.sign * float(out['f']):.6f}, largest smooth constraint {worst:.4g}")
+        return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
 
 
 class OutOfTime(Exception):

@@ -2,8 +2,8 @@
 AD gradients through the whole simulation and over the pulse set (reverse mode).
 
 Pipeline per pulse, all symbolic in the design variables theta (internal coordinates: log10 for
-log-scale variables): the smooth model's trajectory and output channels (the simulator's
-composition, :func:`~seattune.simulation.integrator.build_trajectory`), the CFC filters (the
+log-scale variables): the smooth model's trajectory and output channels (composed for reverse
+mode, :func:`smooth_trajectory`), the CFC filters (the
 recursion of ``cfc_filter`` itself, on CasADi expressions), the criteria with every maximum a log-sum-exp with
 temperature ``eps * scale``, and the Euro NCAP score with smooth sliding scales, capping, joint
 caps and deductions: the same definitions as the exact criteria and score
@@ -17,6 +17,7 @@ As eps -> 0 every smooth criterion tends to the exact one on those windows.
 from __future__ import annotations
 
 import functools
+
 import casadi as ca
 import numpy as np
 
@@ -32,22 +33,15 @@ from seattune.simulation.integrator import (build_control_step, build_flat_traje
                                             build_trajectory)
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
 
-@functools.lru_cache(maxsize=8)
-def filter_function(n: int, dt: float, cfc: int) -> ca.Function:
-    """``cfc_filter`` on a 1 x n row as a CasADi function (the recursion itself,
-    :func:`~seattune.criteria.filters.cfc_filter_function`); one per (n, dt, CFC)."""
-    return cfc_filter_function(n, dt, cfc)
-
-
 class SmoothStudyObjective:
     """f(theta, eps) -> objective, its gradient, constraints and their Jacobian (one call, all
     pulses). ``eps`` is an input: one compiled reverse-mode step serves every smoothing level;
     calling without ``eps`` uses the level the objective was built at (:attr:`eps`).
 
     The derivative functions are built on first use: the reverse graph of one direction (the
-    gradient) takes 2-5 s to build on the 23 pulses, that of 1 + len(g) directions (gradient and
-    constraint Jacobian together, one forward pass shared) 12-30 s, and a caller needs one or
-    the other (the benchmark the gradient, SLSQP the Jacobian)."""
+    gradient) takes about 7 s to build on the 23 pulses, that of 1 + len(g) directions
+    (gradient and constraint Jacobian together, one forward pass shared) 31-35 s, and a caller
+    needs one or the other (the benchmark the gradient, SLSQP the Jacobian)."""
 
     def __init__(self, theta: ca.MX, eps_sym: ca.MX, J: ca.MX, G: ca.MX, names: list[str],
                  problem: TuningProblem, eps: float):
@@ -273,7 +267,7 @@ def _smooth_criteria(ch, ts_exact, dt: float, eps, windows=None) -> dict:
     """Every criterion (seattune.criteria.definitions) of the output channels ``ch`` (1 x n rows)
     with the smooth backend; the windows and HrCt are the exact run ``ts_exact``'s."""
     n = ch["head_ax_m_s2"].size2()
-    signal = D.filtered_signals(ch, lambda name, x, cfc: filter_function(n, dt, cfc)(x))
+    signal = D.filtered_signals(ch, lambda name, x, cfc: cfc_filter_function(n, dt, cfc)(x))
     win, contact = criterion_windows(ts_exact.time, ts_exact["hr_force_n"],
                                      cfc_filter(ts_exact["head_vx_rel_m_s"], dt, D.CFC_ACCEL), windows)
     return D.evaluate(Smooth(eps), window_inputs(signal, win, contact, ts_exact.time, dt, ch))

@@ -124,8 +124,7 @@ def build_control_step(model: SeatModel) -> ca.Function:
     u = ca.SX.sym("u", N_INPUTS)
     i = StepInputs.of(u)
     xc = model.control(x, p, i.t, i.a_f, i.v_f, i.control_period)
-    x_next = _rk4(model, xc, p, i.t, i.h, i.a_f, i.a_f_mid, i.a_f_end)
-    y = model.output_fn(xc, p, i.t, i.a_f, i.v_f)
+    x_next, y = build_output_step(model)(xc, p, u)  # inlined: one SX graph
     return ca.Function("control_step", [x, p, u], [x_next, y], ["x", "p", "u"], ["x_next", "y"], {"cse": True})
 
 

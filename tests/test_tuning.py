@@ -363,8 +363,7 @@ def test_pareto_figure_names_objectives_with_units_and_direction():
 
 
 def test_symbolic_cfc_filter_is_the_criteria_filter():
-    from seattune.criteria.filters import cfc_filter
-    from seattune.optimize.smooth_objective import filter_function
+    from seattune.criteria.filters import cfc_filter, cfc_filter_function as filter_function
 
     rng = np.random.default_rng(1)
     for n in (3, 150, 1201):  # shorter than the CFC 60 pad (167 samples: held reflection) and longer
