@@ -136,9 +136,13 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
                  jit: bool = True, allow_changed_problem: bool = False, solver: str = "slsqp",
                  echo=print, timeout_s: float | None = None) -> optuna.trial.FrozenTrial:
     """``solver`` (:data:`SOLVERS`) per smoothing level in the unit box (each variable scaled to
-    [0, 1] by its bounds), printing each iteration; each level's
-    result is evaluated with the exact model and recorded in the study as it finishes
-    (``origin = "gradient"``, user attributes ``level_eps``, ``solver`` and ``accepted``), and
+    [0, 1] by its bounds), printing each iteration. Every iterate is evaluated with the exact
+    model and recorded in the study as it comes (``origin = "gradient-iterate"``), since the
+    smooth problem only approximates the exact one: its minimiser may sit just past an exact
+    constraint where earlier iterates were feasible and better (:class:`ExactIterates`). The
+    level's result is its best iterate on the exact model (feasibility first, :func:`better`),
+    recorded once more as the level's trial (``origin = "gradient"``, user attributes
+    ``level_eps``, ``solver``, ``accepted`` and ``history``), and
     accepted only if it improves the exact objective (feasibility first, :func:`better`); the
     next level starts from the last accepted point: a homotopy in eps checked on the exact model
     at every level. Returns the best recorded trial (the last accepted one, else the last
@@ -166,28 +170,37 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
             break
         obj = build_smooth_objective(problem, lo + span * u, eps, jit=jit)  # compiled once (eps is an input)
         level = _ipopt_level if solver == "ipopt" else _slsqp_level
-        u_new, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo)
+        checked = ExactIterates(problem, to_design, sign, u, current, ev)
+        record = lambda u_i, ev_i, i, e=eps: record_trial(ostudy, study, problem, to_design(u_i), ev_i, {
+            "origin": "gradient-iterate", "start": origin, "level_eps": e, "solver": solver, "iteration": i,
+            "pulses": compact_pulses(ev_i)})
+        on_iterate = lambda u_i, i: checked.check(u_i, i, record)
+        u_end, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo,
+                                    on_iterate=on_iterate)
+        checked.check(u_end, nit, record)
+        u_new, cand, ev_new, at = checked.best
         fun = obj.value(lo + span * u_new, eps)
-        ev_new = problem.evaluate(to_design(u_new))
-        cand = (violation(problem, ev_new.constraints), sign * ev_new.values[0])
         accepted = better(cand, current)
-        echo(f"eps {eps:g}: exact objective {ev_new.values[0]:.6f} (violation {cand[0]:.4g}) against "
+        echo(f"eps {eps:g}: exact objective {ev_new.values[0]:.6f} (violation {cand[0]:.4g}, {at}) against "
              f"{sign * current[1]:.6f} (violation {current[0]:.4g}): {'accepted' if accepted else 'rejected'} "
-             f"({nit} iterations, {message})")
+             f"({nit} iterations, {message}; {checked.count} iterates checked on the exact model)")
         log.info("eps %.3g: exact %.6g, %s", eps, ev_new.values[0], "accepted" if accepted else "rejected")
         history.append({"eps": eps, "solver": solver, "smooth_objective": float(sign * fun), "iterations": nit,
                         "message": message, "exact_objective": float(ev_new.values[0]),
-                        "violation": cand[0], "accepted": accepted})
+                        "violation": cand[0], "accepted": accepted, "iterates_checked": checked.count,
+                        "chosen": at})
         last_trial = record_trial(ostudy, study, problem, to_design(u_new), ev_new, {
             "origin": "gradient", "start": origin, "schedule": list(schedule), "history": list(history),
             "level_eps": eps, "solver": solver, "accepted": accepted, "pulses": compact_pulses(ev_new)})
         if accepted:
-            u, current, best_trial = u_new, cand, last_trial
+            u, current, ev, best_trial = u_new, cand, ev_new, last_trial
     return best_trial or last_trial
 
 
-def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo):
-    """One smoothing level by SLSQP from ``u``: (end point, iterations, message)."""
+def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo, on_iterate=None):
+    """One smoothing level by SLSQP from ``u``: (end point, iterations, message).
+    ``on_iterate(u, k)``, if given, is called with each iterate ``u`` (iteration ``k``) and
+    returns a text that ends the iteration's line."""
     import time
 
     from scipy.optimize import minimize
@@ -217,8 +230,9 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         last[0] = np.array(z)
         J, _, g, _ = evaluate(z)
         worst = float(np.max(g - offset)) if offset is not None else float("nan")
+        tail = "" if on_iterate is None else f"; {on_iterate(last[0], iteration[0])}"
         echo(f"eps {eps:g} iteration {iteration[0]}: smooth objective {sign * J:.6f}, "
-             f"largest smooth constraint {worst:.4g}")
+             f"largest smooth constraint {worst:.4g}{tail}")
 
     try:
         res = minimize(lambda z: evaluate(z)[0], u, jac=lambda z: evaluate(z)[1], method="SLSQP",
@@ -229,10 +243,11 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         return np.clip(last[0], 0.0, 1.0), iteration[0], "time limit: last iterate"
 
 
-def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo):
+def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo, on_iterate=None):
     """One smoothing level by IPOPT from ``u`` (``nlpsol``, limited-memory Hessian, the smooth
     constraints offset to the exact ones at ``u`` as for SLSQP; past ``deadline`` its iteration
-    callback stops it at the iterate it has): (end point, iterations, IPOPT's return status)."""
+    callback stops it at the iterate it has): (end point, iterations, IPOPT's return status).
+    ``on_iterate`` as for :func:`_slsqp_level` (not called for IPOPT's iteration 0, the start)."""
     import time
 
     z = ca.MX.sym("z", u.size)
@@ -243,7 +258,7 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         offset = constraint_offset(problem, lo + span * u, np.asarray(obj.value_fn(lo + span * u, eps)[1]).ravel())
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": int(max_iterations),
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
-    watch = _IpoptIterations(u.size, n_g, offset, deadline, eps, sign, echo)  # kept alive through the solve
+    watch = _IpoptIterations(u.size, n_g, offset, deadline, eps, sign, echo, on_iterate)  # alive through the solve
     opts["iteration_callback"] = watch
     nlpsolver = ca.nlpsol("smooth_level", "ipopt", nlp, opts)  # builds IPOPT's derivative functions
     if deadline is not None and time.monotonic() > deadline:
@@ -263,10 +278,10 @@ class _IpoptIterations(ca.Callback):
     constraint less its ``offset``) and asks IPOPT to stop (``User_Requested_Stop``) once
     ``deadline`` (time.monotonic) has passed."""
 
-    def __init__(self, nx, ng, offset, deadline, eps, sign, echo):
+    def __init__(self, nx, ng, offset, deadline, eps, sign, echo, on_iterate=None):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.offset, self.deadline = nx, ng, offset, deadline
-        self.eps, self.sign, self.echo = eps, sign, echo
+        self.eps, self.sign, self.echo, self.on_iterate = eps, sign, echo, on_iterate
         self.iteration = -1  # IPOPT reports its start as iteration 0
         self.construct("ipopt_iterations", {})
 
@@ -298,9 +313,43 @@ class _IpoptIterations(ca.Callback):
         self.iteration += 1
         out = dict(zip(ca.nlpsol_out(), arg))
         worst = float(np.max(np.asarray(out["g"]).ravel() - self.offset)) if self.ng else float("nan")
+        tail = ""
+        if self.on_iterate is not None and self.iteration > 0:
+            tail = f"; {self.on_iterate(np.clip(np.asarray(out['x']).ravel(), 0.0, 1.0), self.iteration)}"
         self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
-                  f"{self.sign * float(out['f']):.6f}, largest smooth constraint {worst:.4g}")
+                  f"{self.sign * float(out['f']):.6f}, largest smooth constraint {worst:.4g}{tail}")
         return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
+
+
+class ExactIterates:
+    """A level's iterates on the exact model: each new point evaluated once, recorded (through
+    the ``record(u, ev, iteration)`` it is handed) and compared with the best so far (feasibility
+    first, :func:`better`). ``best`` is (u, (violation, objective to minimise), evaluation, where
+    it came from); it starts as the level's start ``u0`` with its evaluation ``ev0``."""
+
+    def __init__(self, problem: TuningProblem, to_design, sign: float, u0, current, ev0):
+        self.problem, self.to_design, self.sign = problem, to_design, sign
+        self.best = (np.array(u0), current, ev0, "the level's start")
+        self.seen = {self._key(u0)}
+        self.count = 0
+
+    @staticmethod
+    def _key(u):
+        return tuple(np.round(np.asarray(u, dtype=float), 12))
+
+    def check(self, u, iteration, record) -> str:
+        """Evaluate and record iterate ``u`` (unless already seen): the text for its line."""
+        key = self._key(u)
+        if key in self.seen:
+            return "exact: as before"
+        self.seen.add(key)
+        ev = self.problem.evaluate(self.to_design(u))
+        record(np.array(u), ev, iteration)
+        self.count += 1
+        cand = (violation(self.problem, ev.constraints), self.sign * ev.values[0])
+        if better(cand, self.best[1]):
+            self.best = (np.array(u), cand, ev, f"iterate {iteration}")
+        return f"exact {ev.values[0]:.6f} (violation {cand[0]:.4g})"
 
 
 class OutOfTime(Exception):

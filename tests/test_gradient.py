@@ -79,6 +79,16 @@ def test_each_level_is_recorded_and_accepted_only_if_the_exact_objective_improve
         again = problem.evaluate(dict(t.params))  # the recorded value is the exact model's
         assert again.values[0] == t.values[0]
         cand = (violation(problem, again.constraints), -again.values[0])
+        # the level's result is the best of its start and its iterates, each checked on the exact model
+        iterates = [i for i in st.trials if i.user_attrs.get("origin") == "gradient-iterate"
+                    and i.user_attrs["level_eps"] == t.user_attrs["level_eps"]]
+        assert iterates and all(i.user_attrs["solver"] == "slsqp" for i in iterates)
+        best = current
+        for i in iterates:
+            assert problem.evaluate(dict(i.params)).values[0] == i.values[0]
+            c = (violation(problem, i.system_attrs["constraints"]), -i.values[0])
+            best = c if better(c, best) else best
+        assert cand == best
         assert t.user_attrs["accepted"] == better(cand, current)
         if t.user_attrs["accepted"]:
             current = cand
@@ -244,3 +254,28 @@ def test_ipopt_solver_runs_a_level_checked_on_the_exact_model(tmp_path):
     assert level.user_attrs["solver"] == "ipopt" and level.user_attrs["history"][0]["iterations"] <= 2
     r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), "--gradient", "--solver", "ipopt"])
     assert r.exit_code != 0 and "--solver" in r.output and "only --gradient-from smooth" in r.output
+
+
+def test_a_level_keeps_its_best_exact_iterate_not_its_end_point():
+    """The smooth problem's minimiser may sit past an exact constraint where an earlier iterate was
+    feasible and better: maximise x subject to x <= 2.5, iterates x = 2.0, 2.4, 2.8, 3.2 (the
+    last two infeasible). The best is x = 2.4; each point is evaluated and recorded once."""
+    from types import SimpleNamespace
+
+    from seattune.optimize.gradient import ExactIterates
+
+    evaluated = []
+
+    class Problem:
+        def evaluate(self, design):
+            evaluated.append(design["x"])
+            return SimpleNamespace(values=(design["x"],), constraints=[design["x"] - 2.5])
+
+    ev0 = Problem().evaluate({"x": 1.0})
+    checked = ExactIterates(Problem(), lambda u: {"x": 4.0 * float(u[0])}, -1.0, np.array([0.25]), (0.0, -1.0), ev0)
+    records = []
+    for k, u in enumerate((0.5, 0.6, 0.7, 0.8, 0.8, 0.25), start=1):
+        checked.check(np.array([u]), k, lambda *a: records.append(a))
+    u, cand, ev, at = checked.best
+    assert (float(u[0]), cand, ev.values[0], at) == (0.6, (0.0, -2.4), 2.4, "iterate 2")
+    assert evaluated == [1.0, 2.0, 2.4, 2.8, 3.2] and len(records) == 4 and checked.count == 4
