@@ -132,7 +132,7 @@ def table(results: list[dict]) -> tuple[list[str], list[list]]:
     return header, rows
 
 
-def plot(results: list[dict], path: Path, title: str) -> None:
+def plot(results: list[dict], path: Path, title: str, objective: str = "objective") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -154,7 +154,7 @@ def plot(results: list[dict], path: Path, title: str) -> None:
                 label=f"{r['method']} seed {r['seed']} ({r['n_trials']} trials, best {v[-1]:.4f})")
         ax.plot(t, v, ".", color=colours[r["method"]], ms=3)
     ax.set_xlabel("wall time (s)")
-    ax.set_ylabel("best feasible objective (score_plus_hpl_margin)")
+    ax.set_ylabel(f"best feasible objective ({objective})")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -204,9 +204,11 @@ def main(argv=None) -> None:
     _io.write_csv(out / "table.csv", header, rows)
     for row in [header, *rows]:
         print("  ".join(f"{c:.4f}" if isinstance(c, float) else str(c) for c in row))
+    from seattune.optimize.study import load_study
+
     plot(results, out / "best_feasible_vs_time.png",
          f"{Path(a.study).name}: best feasible value against wall time, {a.budget_s:g} s per run, "
-         f"{a.n_jobs} worker process{'es' if a.n_jobs > 1 else ''} per run")
+         f"{a.n_jobs} worker process{'es' if a.n_jobs > 1 else ''} per run", load_study(a.study).objectives[0].kind)
 
 
 if __name__ == "__main__":

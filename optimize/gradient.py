@@ -58,7 +58,7 @@ def _distribution(v):
     return FloatDistribution(v.lower, v.upper, log=v.log)
 
 
-GRADIENT_ORIGINS = ("gradient", "gradient-probe")
+GRADIENT_ORIGINS = ("gradient", "gradient-probe", "gradient-iterate")
 
 
 def start_point(study: StudyDefinition, ostudy: optuna.Study, hybrid: bool) -> tuple[dict, str]:
@@ -140,7 +140,8 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     model and recorded in the study as it comes (``origin = "gradient-iterate"``), since the
     smooth problem only approximates the exact one: its minimiser may sit just past an exact
     constraint where earlier iterates were feasible and better (:class:`ExactIterates`). The
-    level's result is its best iterate on the exact model (feasibility first, :func:`better`),
+    level's result is its best iterate on the exact model (feasibility first, :func:`better`; the
+    level's start where it made none),
     recorded once more as the level's trial (``origin = "gradient"``, user attributes
     ``level_eps``, ``solver``, ``accepted`` and ``history``), and
     accepted only if it improves the exact objective (feasibility first, :func:`better`); the
@@ -170,7 +171,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
             break
         obj = build_smooth_objective(problem, lo + span * u, eps, jit=jit)  # compiled once (eps is an input)
         level = _ipopt_level if solver == "ipopt" else _slsqp_level
-        checked = ExactIterates(problem, to_design, sign, u, current, ev)
+        checked = ExactIterates(problem, to_design, sign, u)
         record = lambda u_i, ev_i, i, e=eps: record_trial(ostudy, study, problem, to_design(u_i), ev_i, {
             "origin": "gradient-iterate", "start": origin, "level_eps": e, "solver": solver, "iteration": i,
             "pulses": compact_pulses(ev_i)})
@@ -178,7 +179,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
         u_end, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo,
                                     on_iterate=on_iterate)
         checked.check(u_end, nit, record)
-        u_new, cand, ev_new, at = checked.best
+        u_new, cand, ev_new, at = checked.best or (u.copy(), current, ev, "no iterate: the level's start")
         fun = obj.value(lo + span * u_new, eps)
         accepted = better(cand, current)
         echo(f"eps {eps:g}: exact objective {ev_new.values[0]:.6f} (violation {cand[0]:.4g}, {at}) against "
@@ -324,12 +325,12 @@ class _IpoptIterations(ca.Callback):
 class ExactIterates:
     """A level's iterates on the exact model: each new point evaluated once, recorded (through
     the ``record(u, ev, iteration)`` it is handed) and compared with the best so far (feasibility
-    first, :func:`better`). ``best`` is (u, (violation, objective to minimise), evaluation, where
-    it came from); it starts as the level's start ``u0`` with its evaluation ``ev0``."""
+    first, :func:`better`). ``best`` is (u, (violation, objective to minimise), evaluation,
+    which iterate), None until an iterate other than the level's start ``u0`` is checked."""
 
-    def __init__(self, problem: TuningProblem, to_design, sign: float, u0, current, ev0):
+    def __init__(self, problem: TuningProblem, to_design, sign: float, u0):
         self.problem, self.to_design, self.sign = problem, to_design, sign
-        self.best = (np.array(u0), current, ev0, "the level's start")
+        self.best = None
         self.seen = {self._key(u0)}
         self.count = 0
 
@@ -347,7 +348,7 @@ class ExactIterates:
         record(np.array(u), ev, iteration)
         self.count += 1
         cand = (violation(self.problem, ev.constraints), self.sign * ev.values[0])
-        if better(cand, self.best[1]):
+        if self.best is None or better(cand, self.best[1]):
             self.best = (np.array(u), cand, ev, f"iterate {iteration}")
         return f"exact {ev.values[0]:.6f} (violation {cand[0]:.4g})"
 

@@ -83,11 +83,11 @@ def test_each_level_is_recorded_and_accepted_only_if_the_exact_objective_improve
         iterates = [i for i in st.trials if i.user_attrs.get("origin") == "gradient-iterate"
                     and i.user_attrs["level_eps"] == t.user_attrs["level_eps"]]
         assert iterates and all(i.user_attrs["solver"] == "slsqp" for i in iterates)
-        best = current
+        best = None
         for i in iterates:
             assert problem.evaluate(dict(i.params)).values[0] == i.values[0]
             c = (violation(problem, i.system_attrs["constraints"]), -i.values[0])
-            best = c if better(c, best) else best
+            best = c if best is None or better(c, best) else best
         assert cand == best
         assert t.user_attrs["accepted"] == better(cand, current)
         if t.user_attrs["accepted"]:
@@ -271,11 +271,11 @@ def test_a_level_keeps_its_best_exact_iterate_not_its_end_point():
             evaluated.append(design["x"])
             return SimpleNamespace(values=(design["x"],), constraints=[design["x"] - 2.5])
 
-    ev0 = Problem().evaluate({"x": 1.0})
-    checked = ExactIterates(Problem(), lambda u: {"x": 4.0 * float(u[0])}, -1.0, np.array([0.25]), (0.0, -1.0), ev0)
+    checked = ExactIterates(Problem(), lambda u: {"x": 4.0 * float(u[0])}, -1.0, np.array([0.25]))
+    assert checked.best is None
     records = []
     for k, u in enumerate((0.5, 0.6, 0.7, 0.8, 0.8, 0.25), start=1):
         checked.check(np.array([u]), k, lambda *a: records.append(a))
     u, cand, ev, at = checked.best
     assert (float(u[0]), cand, ev.values[0], at) == (0.6, (0.0, -2.4), 2.4, "iterate 2")
-    assert evaluated == [1.0, 2.0, 2.4, 2.8, 3.2] and len(records) == 4 and checked.count == 4
+    assert evaluated == [2.0, 2.4, 2.8, 3.2] and len(records) == 4 and checked.count == 4  # not the start
