@@ -148,11 +148,31 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     next level starts from the last accepted point: a homotopy in eps checked on the exact model
     at every level. Returns the best recorded trial (the last accepted one, else the last
     level's). ``timeout_s``: past it, the level under way stops at its last iterate (which is
-    evaluated and recorded as above) and no further level starts."""
-    import time
+    evaluated and recorded as above) and no further level starts. SIGTERM or SIGINT stops the
+    run at the next iterate (IPOPT's or SLSQP's, after the C++ computation under way) with a
+    :class:`~seattune.errors.Fault` saying where the recorded iterates are."""
+    from seattune.errors import Fault
+    from seattune.optimize import _signals
+    from seattune.optimize._runner import redact
 
     if solver not in SOLVERS:
         raise InputError("--solver", f"{solver!r}: expected one of {', '.join(SOLVERS)}")
+    try:
+        with _signals.stop_on_signals():
+            return _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem,
+                               solver, echo, timeout_s)
+    except _signals.Interrupted as exc:
+        raise Fault(str(study.path), f"{exc}: stopped at an iterate; every iterate evaluated so far is kept in "
+                                     f"{redact(storage_url)}; run the same command to start again from the last "
+                                     "accepted level") from None
+
+
+def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem, solver, echo,
+                timeout_s):
+    import time
+
+    from seattune.optimize import _signals
+
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
 
     ostudy, design, origin = prepare(study, storage_url, hybrid, allow_changed_problem)
@@ -166,6 +186,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     echo(f"start ({origin}): exact objective {ev.values[0]:.6f}, violation {current[0]:.4g}")
     history, best_trial, last_trial = [], None, None
     for eps in schedule:
+        _signals.check()
         if deadline is not None and time.monotonic() > deadline:
             echo(f"time limit reached: level eps {eps:g} not started")
             break
@@ -178,6 +199,7 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
         on_iterate = lambda u_i, i: checked.check(u_i, i, record)
         u_end, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo,
                                     on_iterate=on_iterate)
+        _signals.check()  # a stop signal ends the level at its last checked iterate
         checked.check(u_end, nit, record)
         u_new, cand, ev_new, at = checked.best or (u.copy(), current, ev, "no iterate: the level's start")
         fun = obj.value(lo + span * u_new, eps)
@@ -206,11 +228,14 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
 
     from scipy.optimize import minimize
 
+    from seattune.optimize import _signals
+
     cache: dict = {}
 
     def evaluate(z):
         key = tuple(np.round(z, 14))
         if key not in cache:
+            _signals.check()
             if deadline is not None and time.monotonic() > deadline:
                 raise OutOfTime
             cache.clear()
@@ -277,7 +302,7 @@ def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
 class _IpoptIterations(ca.Callback):
     """IPOPT's iteration callback: prints each iterate as the SLSQP path does (the largest smooth
     constraint less its ``offset``) and asks IPOPT to stop (``User_Requested_Stop``) once
-    ``deadline`` (time.monotonic) has passed."""
+    ``deadline`` (time.monotonic) has passed or a stop signal has come."""
 
     def __init__(self, nx, ng, offset, deadline, eps, sign, echo, on_iterate=None):
         ca.Callback.__init__(self)
@@ -311,7 +336,11 @@ class _IpoptIterations(ca.Callback):
     def eval(self, arg):
         import time
 
+        from seattune.optimize import _signals
+
         self.iteration += 1
+        if _signals.requested():  # never raise through IPOPT: ask it to stop
+            return [1]
         out = dict(zip(ca.nlpsol_out(), arg))
         worst = float(np.max(np.asarray(out["g"]).ravel() - self.offset)) if self.ng else float("nan")
         tail = ""
@@ -319,7 +348,8 @@ class _IpoptIterations(ca.Callback):
             tail = f"; {self.on_iterate(np.clip(np.asarray(out['x']).ravel(), 0.0, 1.0), self.iteration)}"
         self.echo(f"eps {self.eps:g} IPOPT iteration {self.iteration}: smooth objective "
                   f"{self.sign * float(out['f']):.6f}, largest smooth constraint {worst:.4g}{tail}")
-        return [1 if self.deadline is not None and time.monotonic() > self.deadline else 0]
+        late = self.deadline is not None and time.monotonic() > self.deadline
+        return [1 if late or _signals.requested() else 0]
 
 
 class ExactIterates:

@@ -116,6 +116,32 @@ def test_a_stop_signal_stops_every_worker_and_fails_their_trials_with_the_reason
     assert all(after[n].state.name == "COMPLETE" and after[n].params == p for n, p in done.items())
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("solver", ["slsqp", "ipopt"])
+def test_a_stop_signal_during_the_smooth_build_stops_the_gradient_run_in_one_line(tmp_path, solver):
+    """SIGTERM while the smooth objective is being built (C++: the signal waits for Python): the
+    run stops before its first iterate with exit status 2 and one line naming the signal and
+    where the iterates are kept, no traceback, no trial left running."""
+    name = f"stop{solver}"
+    f = tmp_path / f"{name}.toml"
+    f.write_text(small_study_text(name, 2, parameters=("control.Kv", "control.K_MR")))
+    proc = _tune(f, tmp_path, "--gradient", "--gradient-from", "smooth", "--solver", solver, "--no-jit")
+    seen = []
+    for line in proc.stdout:  # the start's exact evaluation is printed before the build begins
+        seen.append(line)
+        if line.startswith("start ("):
+            break
+    assert seen and seen[-1].startswith("start ("), (seen, proc.stderr.read() if proc.poll() is not None else "")
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 2, (out, err)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    error_lines = [line for line in err.splitlines() if line.startswith("Error:")]
+    assert len(error_lines) == 1 and "interrupted by SIGTERM" in error_lines[0], err
+    assert "every iterate evaluated so far is kept in" in error_lines[0] and "iteration 1" not in out
+    assert not [t for t in _trials(tmp_path / name / "journal.log", name) if t.state.name == "RUNNING"]
+
+
 @pytest.mark.xdist_group("workers")  # starts worker processes of its own (--n-jobs 2)
 def test_workers_of_a_sigkilled_command_stop_and_record_their_trials(tmp_path):
     f = _study(tmp_path, "orphans", 100000)

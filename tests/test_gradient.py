@@ -279,3 +279,32 @@ def test_a_level_keeps_its_best_exact_iterate_not_its_end_point():
     u, cand, ev, at = checked.best
     assert (float(u[0]), cand, ev.values[0], at) == (0.6, (0.0, -2.4), 2.4, "iterate 2")
     assert evaluated == [2.0, 2.4, 2.8, 3.2] and len(records) == 4 and checked.count == 4  # not the start
+
+
+def test_ipopt_stops_at_its_first_iterate_once_a_stop_signal_has_come():
+    """The iteration callback never raises through IPOPT: a stop signal noted by the handler
+    (``_signals``) makes it return 1, and IPOPT stops at iteration 0 (User_Requested_Stop)."""
+    import signal
+
+    import casadi as ca
+
+    from seattune.optimize import _signals
+    from seattune.optimize.gradient import _ipopt_level
+    from seattune.optimize.smooth_objective import SmoothStudyObjective
+
+    class Analytic:
+        theta = ca.MX.sym("theta", 2)
+        eps = ca.MX.sym("eps")
+        J = (theta[0] - 2) ** 2 + 10 * (theta[1] - theta[0] ** 2) ** 2 + 0 * eps
+        value_fn = ca.Function("f", [theta, eps], [J, ca.MX.zeros(0)])
+        oracle = SmoothStudyObjective.oracle
+
+    lines = []
+    _signals._state["signum"] = signal.SIGTERM
+    try:
+        u, nit, status = _ipopt_level(Analytic(), None, np.array([0.2, 0.2]), np.zeros(2), np.array([3.0, 10.0]),
+                                      0.1, 1.0, 200, None, lines.append, on_iterate=lambda u, k: pytest.fail("checked"))
+    finally:
+        _signals._state["signum"] = None
+    assert (status, nit) == ("User_Requested_Stop", 0)
+    np.testing.assert_allclose(u, [0.2, 0.2])
