@@ -149,8 +149,9 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     at every level. Returns the best recorded trial (the last accepted one, else the last
     level's). ``timeout_s``: past it, the level under way stops at its last iterate (which is
     evaluated and recorded as above) and no further level starts. SIGTERM or SIGINT stops the
-    run at the next iterate (IPOPT's or SLSQP's, after the C++ computation under way) with a
-    :class:`~seattune.errors.Fault` saying where the recorded iterates are."""
+    run at the next iterate (IPOPT's or SLSQP's, after the C++ computation under way): the level
+    under way is recorded at its best checked iterate (accepted if better, so a run started
+    again continues from it) and a :class:`~seattune.errors.Fault` says where the trials are."""
     from seattune.errors import Fault
     from seattune.optimize import _signals
     from seattune.optimize._runner import redact
@@ -163,8 +164,8 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
                                solver, echo, timeout_s)
     except _signals.Interrupted as exc:
         raise Fault(str(study.path), f"{exc}: stopped at an iterate; every iterate evaluated so far is kept in "
-                                     f"{redact(storage_url)}; run the same command to start again from the last "
-                                     "accepted level") from None
+                                     f"{redact(storage_url)}, the level under way recorded at its best; run the "
+                                     "same command to continue from the last accepted point") from None
 
 
 def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem, solver, echo,
@@ -199,16 +200,17 @@ def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow
         on_iterate = lambda u_i, i: checked.check(u_i, i, record)
         u_end, nit, message = level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo,
                                     on_iterate=on_iterate)
-        _signals.check()  # a stop signal ends the level at its last checked iterate
-        checked.check(u_end, nit, record)
+        stopped = _signals.requested() is not None  # a stop signal: the level ends at its best checked iterate
+        if not stopped:
+            checked.check(u_end, nit, record)
         u_new, cand, ev_new, at = checked.best or (u.copy(), current, ev, "no iterate: the level's start")
-        fun = obj.value(lo + span * u_new, eps)
+        fun = None if stopped else float(sign * obj.value(lo + span * u_new, eps))
         accepted = better(cand, current)
         echo(f"eps {eps:g}: exact objective {ev_new.values[0]:.6f} (violation {cand[0]:.4g}, {at}) against "
              f"{sign * current[1]:.6f} (violation {current[0]:.4g}): {'accepted' if accepted else 'rejected'} "
              f"({nit} iterations, {message}; {checked.count} iterates checked on the exact model)")
         log.info("eps %.3g: exact %.6g, %s", eps, ev_new.values[0], "accepted" if accepted else "rejected")
-        history.append({"eps": eps, "solver": solver, "smooth_objective": float(sign * fun), "iterations": nit,
+        history.append({"eps": eps, "solver": solver, "smooth_objective": fun, "iterations": nit,
                         "message": message, "exact_objective": float(ev_new.values[0]),
                         "violation": cand[0], "accepted": accepted, "iterates_checked": checked.count,
                         "chosen": at})
@@ -217,6 +219,7 @@ def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow
             "level_eps": eps, "solver": solver, "accepted": accepted, "pulses": compact_pulses(ev_new)})
         if accepted:
             u, current, ev, best_trial = u_new, cand, ev_new, last_trial
+        _signals.check()  # after the level's record: a run started again continues from it
     return best_trial or last_trial
 
 
@@ -267,6 +270,8 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
         return np.clip(res.x, 0.0, 1.0), int(res.nit), str(res.message)
     except OutOfTime:
         return np.clip(last[0], 0.0, 1.0), iteration[0], "time limit: last iterate"
+    except _signals.Interrupted as exc:
+        return np.clip(last[0], 0.0, 1.0), iteration[0], f"{exc}: last iterate"
 
 
 def _ipopt_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline, echo, on_iterate=None):

@@ -142,6 +142,37 @@ def test_a_stop_signal_during_the_smooth_build_stops_the_gradient_run_in_one_lin
     assert not [t for t in _trials(tmp_path / name / "journal.log", name) if t.state.name == "RUNNING"]
 
 
+@pytest.mark.slow
+def test_a_stop_signal_after_an_iterate_keeps_the_level_at_its_best_and_the_next_run_continues_there(tmp_path):
+    """SIGTERM once IPOPT's first iterate is checked: the level is recorded at its best checked
+    iterate (accepted where it improves on the start), and the same command continues from it."""
+    name = "stopiter"
+    f = tmp_path / f"{name}.toml"
+    f.write_text(small_study_text(name, 2, parameters=("control.Kv", "control.K_MR")))
+    args = ("--gradient", "--gradient-from", "smooth", "--solver", "ipopt", "--no-jit", "--iterations", "200")
+    proc = _tune(f, tmp_path, *args)
+    for line in proc.stdout:
+        if "IPOPT iteration 1:" in line:
+            break
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=300)
+    journal = tmp_path / name / "journal.log"
+    trials = _trials(journal, name)
+    if proc.returncode == 0:  # IPOPT converged before the signal came: nothing to check
+        pytest.skip("the level ended before the signal")
+    assert proc.returncode == 2 and "interrupted by SIGTERM" in err and "Traceback" not in err, (out, err)
+    iterates = [t for t in trials if t.user_attrs.get("origin") == "gradient-iterate"]
+    (level,) = [t for t in trials if t.user_attrs.get("origin") == "gradient"]
+    from seattune.optimize.gradient import excess
+
+    best = min(iterates, key=lambda t: (excess(t.system_attrs["constraints"]), -t.value))  # feasibility first
+    assert level.params == best.params and level.values == best.values
+    r = CliRunner().invoke(cli, ["tune", str(f), "--results", str(tmp_path), *args[:-2], "--iterations", "1"])
+    assert r.exit_code == 0, r.output
+    start = "start (trial %d, where the last gradient run got to)" % level.number
+    assert (start in r.output) == level.user_attrs["accepted"], r.output
+
+
 @pytest.mark.xdist_group("workers")  # starts worker processes of its own (--n-jobs 2)
 def test_workers_of_a_sigkilled_command_stop_and_record_their_trials(tmp_path):
     f = _study(tmp_path, "orphans", 100000)
