@@ -136,22 +136,23 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
                  jit: bool = True, allow_changed_problem: bool = False, solver: str = "slsqp",
                  echo=print, timeout_s: float | None = None) -> optuna.trial.FrozenTrial:
     """``solver`` (:data:`SOLVERS`) per smoothing level in the unit box (each variable scaled to
-    [0, 1] by its bounds), printing each iteration. Every iterate is evaluated with the exact
-    model and recorded in the study as it comes (``origin = "gradient-iterate"``), since the
-    smooth problem only approximates the exact one: its minimiser may sit just past an exact
-    constraint where earlier iterates were feasible and better (:class:`ExactIterates`). The
-    level's result is its best iterate on the exact model (feasibility first, :func:`better`; the
-    level's start where it made none),
-    recorded once more as the level's trial (``origin = "gradient"``, user attributes
-    ``level_eps``, ``solver``, ``accepted`` and ``history``), and
-    accepted only if it improves the exact objective (feasibility first, :func:`better`); the
-    next level starts from the last accepted point: a homotopy in eps checked on the exact model
-    at every level. Returns the best recorded trial (the last accepted one, else the last
-    level's). ``timeout_s``: past it, the level under way stops at its last iterate (which is
-    evaluated and recorded as above) and no further level starts. SIGTERM or SIGINT stops the
-    run at the next iterate (IPOPT's or SLSQP's, after the C++ computation under way): the level
-    under way is recorded at its best checked iterate (accepted if better, so a run started
-    again continues from it) and a :class:`~seattune.errors.Fault` says where the trials are."""
+    [0, 1] by its bounds), printing each iteration.
+
+    Every iterate is evaluated with the exact model and recorded in the study as it comes
+    (``origin = "gradient-iterate"``): the smooth problem only approximates the exact one, so its
+    minimiser may sit just past an exact constraint where an earlier iterate was feasible and
+    better (:class:`ExactIterates`). A level's result is its best iterate on the exact model
+    (feasibility first, :func:`better`; the level's start if it made none), recorded once more
+    as the level's trial (``origin = "gradient"``, user attributes ``level_eps``, ``solver``,
+    ``accepted`` and ``history``) and accepted only if it improves the exact objective. The next
+    level starts from the last accepted point: a homotopy in eps checked on the exact model at
+    every level. Returns the best recorded trial (the last accepted one, else the last level's).
+
+    ``timeout_s``: past it, the level under way stops at its last iterate (evaluated and
+    recorded as above) and no further level starts. SIGTERM or SIGINT stops the run at the next
+    iterate (IPOPT's or SLSQP's, after the C++ computation under way): the level under way is
+    recorded at its best checked iterate (accepted if better, so a run started again continues
+    from it) and a :class:`~seattune.errors.Fault` says where the trials are."""
     from seattune.errors import Fault
     from seattune.optimize import _signals
     from seattune.optimize._runner import redact
@@ -203,6 +204,8 @@ def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow
         stopped = _signals.requested() is not None  # a stop signal: the level ends at its best checked iterate
         if not stopped:
             checked.check(u_end, nit, record)
+        elif checked.best is None:
+            _signals.check()  # stopped before its first iterate: nothing to record
         u_new, cand, ev_new, at = checked.best or (u.copy(), current, ev, "no iterate: the level's start")
         fun = None if stopped else float(sign * obj.value(lo + span * u_new, eps))
         accepted = better(cand, current)

@@ -242,7 +242,9 @@ def test_gradient_result_is_reevaluated_exactly_into_the_same_study(tmp_path):
     assert r.exit_code == 0, r.output
     st = optuna.load_study(study_name="hyb", storage=_journal(str(tmp_path / "hyb" / "journal.log")))
     last = st.trials[-1]
-    assert len(st.trials) == 3 and last.user_attrs["origin"] == "gradient"
+    iterates = [t for t in st.trials[2:-1] if t.user_attrs["origin"] == "gradient-iterate"]
+    assert 1 <= len(iterates) == len(st.trials) - 3 and last.user_attrs["origin"] == "gradient"
+    assert last.params in [t.params for t in iterates]  # the level's result is one of its checked iterates
     from seattune.optimize.problem import TuningProblem
 
     again = TuningProblem(load_study(f)).evaluate(dict(last.params)).values[0]
