@@ -62,6 +62,20 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(s, h)
 
 
+@contextlib.contextmanager
+def stops_as_fault(where: str, what: str) -> Iterator[None]:
+    """:func:`stop_on_signals` for a run that a stop signal ends with a
+    :class:`~seattune.errors.Fault`: one line ``where: <the signal>: what`` (what was kept, how to
+    go on)."""
+    from seattune.errors import Fault
+
+    try:
+        with stop_on_signals():
+            yield
+    except Interrupted as exc:
+        raise Fault(where, f"{exc}: {what}") from None
+
+
 def requested() -> int | None:
     """The stop signal received so far, if any."""
     return _state["signum"]

@@ -19,9 +19,9 @@ from optuna.distributions import CategoricalDistribution, FloatDistribution, Int
 
 from seattune.errors import InputError
 from seattune.optimize._loop import heartbeat_interval
-from seattune.optimize import _definition
+from seattune.optimize import _definition, _signals
 from seattune.optimize._records import compact_pulses
-from seattune.optimize._runner import (_label, create_or_load, fail_stale_trials, open_storage, paper_design,
+from seattune.optimize._runner import (_label, create_or_load, fail_stale_trials, open_storage, paper_design, redact,
                                       sole_run)
 from seattune.optimize.problem import TuningProblem
 from seattune.optimize.smooth_objective import build_smooth_objective
@@ -153,27 +153,18 @@ def run_gradient(study: StudyDefinition, *, storage_url: str, hybrid: bool = Fal
     iterate (IPOPT's or SLSQP's, after the C++ computation under way): the level under way is
     recorded at its best checked iterate (accepted if better, so a run started again continues
     from it) and a :class:`~seattune.errors.Fault` says where the trials are."""
-    from seattune.errors import Fault
-    from seattune.optimize import _signals
-    from seattune.optimize._runner import redact
-
     if solver not in SOLVERS:
         raise InputError("--solver", f"{solver!r}: expected one of {', '.join(SOLVERS)}")
-    try:
-        with _signals.stop_on_signals():
-            return _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem,
-                               solver, echo, timeout_s)
-    except _signals.Interrupted as exc:
-        raise Fault(str(study.path), f"{exc}: stopped at an iterate; every iterate evaluated so far is kept in "
-                                     f"{redact(storage_url)}, the level under way recorded at its best; run the "
-                                     "same command to continue from the last accepted point") from None
+    with _signals.stops_as_fault(str(study.path), "stopped at an iterate; every iterate evaluated so far is kept in "
+                                 f"{redact(storage_url)}, the level under way recorded at its best; run the same "
+                                 "command to continue from the last accepted point"):
+        return _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem,
+                           solver, echo, timeout_s)
 
 
 def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow_changed_problem, solver, echo,
                 timeout_s):
     import time
-
-    from seattune.optimize import _signals
 
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
 
@@ -233,8 +224,6 @@ def _slsqp_level(obj, problem, u, lo, span, eps, sign, max_iterations, deadline,
     import time
 
     from scipy.optimize import minimize
-
-    from seattune.optimize import _signals
 
     cache: dict = {}
 
@@ -344,8 +333,6 @@ class _IpoptIterations(ca.Callback):
     def eval(self, arg):
         import time
 
-        from seattune.optimize import _signals
-
         self.iteration += 1
         if _signals.requested():  # never raise through IPOPT: ask it to stop
             return [1]
@@ -370,7 +357,11 @@ class ExactIterates:
         self.problem, self.to_design, self.sign = problem, to_design, sign
         self.best = None
         self.seen = {self._key(u0)}
-        self.count = 0
+
+    @property
+    def count(self) -> int:
+        """How many iterates were evaluated (the start is not one)."""
+        return len(self.seen) - 1
 
     @staticmethod
     def _key(u):
@@ -384,7 +375,6 @@ class ExactIterates:
         self.seen.add(key)
         ev = self.problem.evaluate(self.to_design(u))
         record(np.array(u), ev, iteration)
-        self.count += 1
         cand = (violation(self.problem, ev.constraints), self.sign * ev.values[0])
         if self.best is None or better(cand, self.best[1]):
             self.best = (np.array(u), cand, ev, f"iterate {iteration}")

@@ -72,18 +72,14 @@ def run_trust_region(study: StudyDefinition, *, storage_url: str, hybrid: bool =
     """Run the trust region on a study from the paper's design (``hybrid``: from the best
     feasible black-box trial of the study), recording every exact evaluation in the study, and
     return the trial of the last accepted point (feasibility first, then the objective)."""
-    from seattune.errors import Fault
     from seattune.optimize import _signals
     from seattune.optimize._runner import redact
 
-    try:
-        with _signals.stop_on_signals():
-            return _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radius,
-                        allow_changed_problem, echo, timeout_s)
-    except _signals.Interrupted as exc:
-        raise Fault(str(study.path), f"{exc}: stopped after the evaluation under way; every finished evaluation is "
-                                     f"kept in {redact(storage_url)}; run the same command to continue from the "
-                                     "last accepted point") from None
+    with _signals.stops_as_fault(str(study.path), "stopped after the evaluation under way; every finished "
+                                 f"evaluation is kept in {redact(storage_url)}; run the same command to continue "
+                                 "from the last accepted point"):
+        return _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radius,
+                    allow_changed_problem, echo, timeout_s)
 
 
 def _run(study, storage_url, hybrid, n_jobs, max_iterations, step, penalty, radius, allow_changed_problem, echo,
