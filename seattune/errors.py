@@ -29,6 +29,11 @@ class _Located(SeattuneError):
         self.problem = problem
         super().__init__(f"{self.where}: {problem}")
 
+    def __reduce__(self):
+        # pickled by its two fields: a worker process (joblib, Dask) raising one hands the
+        # parent the same error, where the default (one message argument) fails to unpickle
+        return type(self), (self.where, self.problem)
+
 
 class InputError(_Located, ValueError):
     """Bad user input: a file, a parameter, a study definition or a CLI argument.

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import pickle
 import shutil
 import subprocess
 import sys
@@ -17,8 +18,9 @@ from click.testing import CliRunner
 
 from conftest import error_line as _error_line, small_study_text
 from seattune.cli import cli
-from seattune.errors import InputError
+from seattune.errors import Fault, InputError, SimulationError
 from seattune.model.parameters import read_parameter_values
+from seattune.optimize.api import OptionValueError
 from seattune.optimize.study import load_study
 
 SEATTUNE = str(Path(sys.executable).with_name("seattune"))
@@ -253,3 +255,26 @@ def test_an_unreadable_file_in_a_pulse_folder_is_a_one_line_error(tmp_path):
     errors = [ln for ln in res.stderr.splitlines() if ln.startswith("Error:")]
     assert len(errors) == 1 and "TR24.csv" in errors[0] and "Permission denied" in errors[0], res.stderr
     assert "Traceback" not in res.stderr
+
+
+# ------------------------------------------------------------------ errors raised in workers
+@pytest.mark.parametrize("error", [
+    InputError("study.toml:3", "value 60.0 - outside the admissible range [0.05, 50.0]"),
+    Fault("results/x", "stopped by SIGTERM"),
+    OptionValueError("--backend", "'dask' needs --scheduler"),
+    SimulationError("SN16: non-finite state at 12.3 ms"),
+])
+def test_errors_survive_pickling_as_a_worker_hands_them_back(error):
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is type(error) and str(back) == str(error)
+    assert getattr(back, "where", None) == getattr(error, "where", None)
+
+
+def test_a_parameter_out_of_range_in_worker_processes_is_the_one_line_error():
+    """Two worker processes: the error raised in one reaches the caller as itself, not as
+    joblib's "a result has failed to un-serialize"."""
+    from seattune.pulses import resolve_pulses
+    from seattune.simulation.batch import evaluate_pulses
+
+    with pytest.raises(InputError, match=r"occupant\.neck\.k_scale.*60.*\[0\.05, 50\.0\]"):
+        evaluate_pulses("passive", {"occupant.neck.k_scale": 60.0}, resolve_pulses("SN16,TR24"), n_jobs=2)
