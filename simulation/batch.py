@@ -163,11 +163,10 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
     semiactive seat's (None: the default, ``paper``); ``occupant``: None is ``m50``.
     """
     params = dict(params or {})
-    proto_name = protocol if isinstance(protocol, str) else protocol.path  # what workers load
     if isinstance(protocol, str):
         protocol = load_protocol(protocol)  # once, not once per pulse
     if client is not None:
-        futures = [client.submit(_evaluate_chunk, seat, params, chunk, proto_name, limit_overrides, options,
+        futures = [client.submit(_evaluate_chunk, seat, params, chunk, protocol, limit_overrides, options,
                                  controller, occupant, pure=False) for chunk in _scattered_chunks(client, pulses)]
         by_name = {ev.pulse: ev for part in client.gather(futures) for ev in part}
         out = [by_name[p.name] for p in pulses]
@@ -182,7 +181,7 @@ def evaluate_pulses(seat: str, params: Mapping[str, float] | None, pulses: Seque
     from joblib import Parallel, delayed
 
     chunks = [list(pulses[i::n_jobs]) for i in range(n_jobs)]
-    out = Parallel(n_jobs=n_jobs)(delayed(_evaluate_chunk)(seat, params, chunk, proto_name,
+    out = Parallel(n_jobs=n_jobs)(delayed(_evaluate_chunk)(seat, params, chunk, protocol,
                                                            limit_overrides, options, controller, occupant)
                                   for chunk in chunks)
     by_name = {ev.pulse: ev for part in out for ev in part}

@@ -278,3 +278,20 @@ def test_a_parameter_out_of_range_in_worker_processes_is_the_one_line_error():
 
     with pytest.raises(InputError, match=r"occupant\.neck\.k_scale.*60.*\[0\.05, 50\.0\]"):
         evaluate_pulses("passive", {"occupant.neck.k_scale": 60.0}, resolve_pulses("SN16,TR24"), n_jobs=2)
+
+
+def test_a_loaded_packaged_protocol_reaches_worker_processes_from_any_directory(tmp_path, monkeypatch):
+    """evaluate_pulses(protocol=<Protocol>, n_jobs=2) outside the repository: the workers used to
+    reload it from its display path (seattune/scoring/limits/...) and failed with "not found"
+    (seattune sensitivity --n-jobs 2 run from another directory)."""
+    from seattune.pulses import resolve_pulses
+    from seattune.scoring.euroncap import load_protocol
+    from seattune.simulation.batch import evaluate_pulses
+
+    monkeypatch.chdir(tmp_path)
+    protocol = load_protocol("kaya2024")
+    pulses = resolve_pulses("SN16,TR24")
+    two = evaluate_pulses("passive", {}, pulses, protocol=protocol, n_jobs=2)
+    one = evaluate_pulses("passive", {}, pulses, protocol=protocol, n_jobs=1)
+    assert [ev.score["points"] for ev in two] == [ev.score["points"] for ev in one]
+    assert [ev.criteria["NIC"] for ev in two] == [ev.criteria["NIC"] for ev in one]
