@@ -18,6 +18,7 @@ Windows (NIC, rebound) and HrCt are the exact run's, held fixed (optimize/smooth
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -29,10 +30,31 @@ from seattune.scoring.euroncap import DEFAULT_PROTOCOL, load_protocol
 from seattune.simulation.batch import evaluate_pulses
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
 
-SENSITIVITY_EPS = 0.01
-"""Smoothing width of the sensitivities: small enough that the smooth criteria are within a few
-percent of the exact ones at the paper's parameters (results/gradient/eps_scan.json), where
-the gradient is that of the exact model's trend rather than of its smoothing."""
+SMOOTHING_LEVELS = (0.01, 0.03, 0.1)
+"""Smoothing widths tried in turn on each pulse; its sensitivities are those of the first whose
+AD passes the self-check (:func:`_self_check`). The smallest is the closest to the exact model:
+on SN16 at the defaults AD agrees within 20 % with the exact central differences on 947 of
+1072 resolvable checks at 0.01, 700 at 0.03 and 607 at 0.1. But at 0.01 the smooth closed
+loop's tangent grows without bound on the severe pulses (`optimize/gradient.py`,
+DEFAULT_SCHEDULE): on 12 of the 23 pulses (the 24 km/h ones, TR24's rebound velocity, SN20)
+the AD sensitivities reach 1e21-1e144, where the smooth model's own differences are of order
+1; at 0.03 none does."""
+
+SENSITIVITY_EPS = SMOOTHING_LEVELS[0]
+"""The first smoothing width tried (where the self-check passes, the one used)."""
+
+SELF_CHECK_STEP = 1e-7
+"""Relative step of the self-check's central difference (each parameter by 1e-7 of itself). The
+check asks whether the AD is the smooth function's derivative at all, not whether that
+derivative describes 1 % changes (the exact differences answer that): at eps 0.01 on SN16 the
+smooth quantities are linear along the check's direction only below about 1e-6 (their central
+differences at 1e-5 are up to 30 % off the AD, at 1e-7 within 0.1 %), while where the AD fails
+(ISOSC24's NIC at 0.01: AD 7e95, differences -21.6 at both 1e-6 and 1e-7) the differences are
+stable and the AD is not."""
+
+SELF_CHECK_TOLERANCE = 0.05
+"""The AD directional derivative and the smooth central difference agree within 5 % (of the
+larger), plus 1e-7 of the quantity."""
 
 MARGIN_WEIGHT = 0.1
 REL_STEPS = (0.01, 0.02)
@@ -50,15 +72,17 @@ class Row:
     parameter: str
     unit: str
     parameter_value: float
-    value: float            # the smooth model's value at SENSITIVITY_EPS
+    value: float            # the smooth model's value at the pulse's eps
     exact_value: float      # the exact model's
     derivative: float       # d value / d parameter (AD, smooth)
     normalised: float       # percent per percent (AD, smooth); nan where p or value is 0
     exact_normalised: float  # central differences of the exact model at 1 %; nan where p is 0
     resolvable: bool        # the exact differences at 1 % and 2 % agree within 20 %
+    eps: float = SENSITIVITY_EPS  # the smoothing width the pulse's AD was taken at
+    ad_checked: bool = True      # the AD passed its self-check (the smooth model's own differences)
 
 
-def _quantities(ev_exact, ts_exact, ch, lim, eps, protocol):
+def _quantities(ts_exact, ch, lim, eps, protocol):
     crit = _smooth_criteria(ch, ts_exact, SimulationOptions().step_s, eps, protocol.criterion_windows)
     pts, cap = _smooth_score(crit, lim, eps)
     margin = cap * _smooth_margin(crit, lim, eps, "hpl")
@@ -84,53 +108,112 @@ def _exact_quantities(evs, problem_weights, protocol):
     return out
 
 
+def _pulse_sensitivity(seat: str, controller: str | None, params: dict, pulse, limits: str, protocol,
+                       levels: tuple[float, ...], jit: bool) -> dict:
+    """One pulse: the smooth quantities (CRITERIA, points, margin) and their Jacobian with
+    respect to every model parameter by reverse-mode AD, at the first smoothing level of
+    ``levels`` whose AD passes :func:`_self_check` (the last level if none does). The windows
+    and HrCt are the exact run's. Runs in a worker process when the pulses are spread."""
+    options = SimulationOptions()
+    model = _smooth_model(seat, controller)
+    names = [p.name for p in model.parameters if p.name != "smoothing.eps"]
+    p0 = np.array(model.parameter_set({**params, "smoothing.eps": levels[0]}).vector())[: len(names)]
+    P, E = ca.MX.sym("p", len(names)), ca.MX.sym("eps")
+    p_full = ca.vertcat(P, E)
+    t_end = options.n_steps * options.step_s
+    traj = _trajectory(seat, controller, options, jit)
+    X, Y = traj(ca.DM(model.initial_state()), p_full, ca.DM(pulse_inputs(pulse, options)))
+    Y = ca.horzcat(Y, model.output_fn(X[:, -1], p_full, t_end, pulse.acceleration(t_end),
+                                      floor_velocity(pulse, t_end)[0]))
+    ch = {nm: Y[k, :] for k, nm in enumerate(model.outputs)}
+    ts = Simulator.for_seat(seat, options=options, controller=controller).run(pulse, params).timeseries
+    crit, pts, margin = _quantities(ts, ch, protocol.limit_sets[limits], E, protocol)
+    out = ca.vertcat(*[crit[c] for c in CRITERIA], pts, margin)
+    value = ca.Function("pulse_quantities", [P, E], [out])
+    with_jacobian = ca.Function("pulse_sensitivity", [P, E], [out, ca.jacobian(out, P)], {"ad_weight": 1.0})
+    _KEPT["jacobian"] = with_jacobian
+    d = _check_direction(p0)
+    for eps in levels:  # one graph, eps its input (a graph per eps took longer to build than to evaluate)
+        v, J = (np.asarray(a) for a in with_jacobian(p0, eps))
+        check = _self_check(lambda p: np.asarray(value(p, eps)).ravel(), p0, d, v.ravel(), J @ d)
+        if check["passed"]:
+            break
+    return {"values": v.ravel(), "jacobian": J, "eps": eps, **check}
+
+
+@functools.lru_cache(maxsize=4)
+def _trajectory(seat: str, controller: str | None, options: SimulationOptions, jit: bool) -> ca.Function:
+    """The smooth simulation, one per process, so that each pulse's Jacobian reuses the
+    derivatives CasADi derived of it for the pulse before (see ``_KEPT``)."""
+    return smooth_trajectory(seat, controller, options, jit)
+
+
+_KEPT: dict = {}
+"""The last pulse's Jacobian function. CasADi keeps the derivatives it derives of a function
+(here the trajectory's reverse sweep and the filters') only while something holds them; held,
+the next pulse's Jacobian builds in about 1 s instead of 6-7 s."""
+
+
+def _check_direction(p0: np.ndarray) -> np.ndarray:
+    """The self-check's fixed direction: every parameter changed by +/- the same fraction of itself."""
+    return p0 * np.random.default_rng(0).choice([-1.0, 1.0], size=p0.size)
+
+
+def _self_check(value, p0: np.ndarray, d: np.ndarray, v0: np.ndarray, ad: np.ndarray) -> dict:
+    """Is the AD the derivative of ``value`` at ``p0`` at all? Along the direction ``d``
+    (:func:`_check_direction`) the AD directional derivative ``ad`` must equal the smooth
+    model's own central difference at :data:`SELF_CHECK_STEP` (``v0`` the values at ``p0``) within
+    :data:`SELF_CHECK_TOLERANCE`, for every quantity. Where the smooth closed loop's tangent
+    grows without bound (small eps on severe pulses) the AD is many orders off and fails. One
+    direction: it catches a blown-up or grossly wrong derivative, not an error confined to a
+    parameter whose share of the directional derivative is small."""
+    h = SELF_CHECK_STEP
+    fd = (value(p0 + h * d) - value(p0 - h * d)) / (2 * h)
+    scale = np.maximum(np.abs(ad), np.abs(fd))
+    ok = np.isfinite(ad) & (np.abs(ad - fd) <= SELF_CHECK_TOLERANCE * scale + 1e-7 * (np.abs(v0) + 1e-9))
+    return {"passed": bool(ok.all()), "quantity_ok": ok, "ad": ad}
+
+
 def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = None, protocol: str = DEFAULT_PROTOCOL,
-                  eps: float = SENSITIVITY_EPS, jit: bool = True, check_exact: bool = True,
+                  levels: tuple[float, ...] = SMOOTHING_LEVELS, jit: bool = True, check_exact: bool = True,
                   n_jobs: int = 1, check_parameters=None) -> list[Row]:
     """Rows for every (quantity, pulse) and every model parameter (module docstring);
+    ``levels``: the smoothing widths tried in turn on each pulse until its AD passes the self
+    check; ``n_jobs``: worker processes for the pulses' AD and the exact checks;
     ``check_parameters``: the parameters whose exact differences are computed (default all)."""
+    from joblib import Parallel, delayed
+
     proto = load_protocol(protocol)
-    options = SimulationOptions()
+    levels = tuple(float(e) for e in levels)
     model = _smooth_model(seat, controller)
     params_all = [p for p in model.parameters if p.name != "smoothing.eps"]
     names = [p.name for p in params_all]
-    pset = model.parameter_set({**params, "smoothing.eps": eps})
-    p0 = np.array(pset.vector())[: len(names)]
-    traj = smooth_trajectory(seat, controller, options, jit)
-    sim_exact = Simulator.for_seat(seat, options=options, controller=controller)
+    p0 = np.array(model.parameter_set({**params, "smoothing.eps": levels[0]}).vector())[: len(names)]
     evs = evaluate_pulses(seat, params, pulses, protocol=proto, controller=controller, n_jobs=n_jobs)
     bad = [ev for ev in evs if not ev.ok]
     if bad:
         raise RuntimeError("; ".join(f"{ev.pulse}: {ev.error}" for ev in bad))
+    tasks = [delayed(_pulse_sensitivity)(seat, controller, params, pulse, ev.limits, proto, levels, jit)
+             for pulse, ev in zip(pulses, evs)]
+    per_pulse = Parallel(n_jobs=min(n_jobs, len(tasks)))(tasks) if n_jobs > 1 else [t[0](*t[1], **t[2]) for t in tasks]
     weights = np.full(len(pulses), 1.0 / len(pulses))
-    P = ca.MX.sym("p", len(names))
-    p_full = ca.vertcat(P, eps)
-    values, jacs, keys = [], [], []
-    t_end = options.n_steps * options.step_s
-    for pulse, ev in zip(pulses, evs):
-        X, Y = traj(ca.DM(model.initial_state()), p_full, ca.DM(pulse_inputs(pulse, options)))
-        Y = ca.horzcat(Y, model.output_fn(X[:, -1], p_full, t_end, pulse.acceleration(t_end),
-                                          floor_velocity(pulse, t_end)[0]))
-        ch = {nm: Y[k, :] for k, nm in enumerate(model.outputs)}
-        ts = sim_exact.run(pulse, params).timeseries
-        crit, pts, margin = _quantities(ev, ts, ch, proto.limit_sets[ev.limits], eps, proto)
-        out = ca.vertcat(*[crit[c] for c in CRITERIA], pts, margin)
-        f = ca.Function("pulse_sensitivity", [P], [out, ca.jacobian(out, P)], {"ad_weight": 1.0})
-        v, J = f(p0)
-        values.append(np.asarray(v).ravel())
-        jacs.append(np.asarray(J))
-        keys.append(ev.pulse)
-    smooth, deriv = {}, {}
-    score_v = sum(w * v[len(CRITERIA)] for w, v in zip(weights, values))
-    obj_v = sum(w * (v[len(CRITERIA)] + MARGIN_WEIGHT * v[len(CRITERIA) + 1]) for w, v in zip(weights, values))
-    score_d = sum(w * J[len(CRITERIA)] for w, J in zip(weights, jacs))
-    obj_d = sum(w * (J[len(CRITERIA)] + MARGIN_WEIGHT * J[len(CRITERIA) + 1]) for w, J in zip(weights, jacs))
-    for pulse, v, J in zip(keys, values, jacs):
-        for k, c in enumerate(CRITERIA):
-            smooth[(c, pulse)], deriv[(c, pulse)] = v[k], J[k]
-        smooth[("points", pulse)], deriv[("points", pulse)] = v[len(CRITERIA)], J[len(CRITERIA)]
-    smooth[("score", "weighted")], deriv[("score", "weighted")] = score_v, score_d
-    smooth[("objective", "weighted")], deriv[("objective", "weighted")] = obj_v, obj_d
+    keys = [ev.pulse for ev in evs]
+    values = [r["values"] for r in per_pulse]
+    jacs = [r["jacobian"] for r in per_pulse]
+    n = len(CRITERIA)
+    smooth, deriv, eps_of, ok_of = {}, {}, {}, {}
+    for pulse, r in zip(keys, per_pulse):
+        for k, c in enumerate([*CRITERIA, "points"]):
+            smooth[(c, pulse)], deriv[(c, pulse)] = r["values"][k], r["jacobian"][k]
+            eps_of[(c, pulse)], ok_of[(c, pulse)] = r["eps"], bool(r["quantity_ok"][k])
+    all_ok = all(r["passed"] for r in per_pulse)
+    eps_range = (min(r["eps"] for r in per_pulse), max(r["eps"] for r in per_pulse))
+    smooth[("score", "weighted")] = sum(w * v[n] for w, v in zip(weights, values))
+    deriv[("score", "weighted")] = sum(w * J[n] for w, J in zip(weights, jacs))
+    smooth[("objective", "weighted")] = sum(w * (v[n] + MARGIN_WEIGHT * v[n + 1]) for w, v in zip(weights, values))
+    deriv[("objective", "weighted")] = sum(w * (J[n] + MARGIN_WEIGHT * J[n + 1]) for w, J in zip(weights, jacs))
+    for key in (("score", "weighted"), ("objective", "weighted")):
+        eps_of[key], ok_of[key] = eps_range[1], all_ok
     exact0 = _exact_quantities(evs, weights, proto)
     fd = {h: {} for h in REL_STEPS}
     if check_exact:
@@ -162,12 +245,12 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
             resolvable = (a is not None and b is not None and y_exact != 0 and max(abs(a), abs(b)) > 1e-9 * abs(y_exact)
                           and abs(a - b) <= 0.2 * max(abs(a), abs(b)))
             rows.append(Row(key[0], key[1], prm.name, prm.unit, float(p0[j]), y, y_exact, dj, norm, ex,
-                            bool(resolvable)))
+                            bool(resolvable), eps_of[key], ok_of[key]))
     return rows
 
 
 HEADER = ["quantity", "pulse", "parameter", "unit", "parameter_value", "value", "exact_value", "derivative",
-          "normalised_pct_per_pct", "exact_normalised_pct_per_pct", "exact_resolvable"]
+          "normalised_pct_per_pct", "exact_normalised_pct_per_pct", "exact_resolvable", "eps", "ad_self_check"]
 
 
 def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
@@ -188,7 +271,8 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     _io.write_csv(out / "sensitivities.csv", HEADER,
                   [[fmt(getattr(r, f)) for f in ("quantity", "pulse", "parameter", "unit", "parameter_value", "value",
                                                  "exact_value", "derivative", "normalised", "exact_normalised",
-                                                 "resolvable")] for r in rows])
+                                                 "resolvable", "eps")] + ["passed" if r.ad_checked else "failed"]
+                   for r in rows])
     obj = sorted((r for r in rows if r.quantity == "objective" and np.isfinite(r.normalised)),
                  key=lambda r: -abs(r.normalised))
     pulses = sorted({r.pulse for r in rows if r.pulse != "weighted"})
@@ -198,9 +282,13 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     verdicts = [agreement(r) for r in rows]
     checked = [v for v in verdicts if v in ("agree", "disagree")]
     agree = [v for v in checked if v == "agree"]
-    summary = {"eps": SENSITIVITY_EPS, "pulses": pulses, "rows": len(rows),
+    eps_by_pulse = {r.pulse: r.eps for r in rows if r.pulse != "weighted"}
+    failed = sorted({r.pulse for r in rows if not r.ad_checked and r.pulse != "weighted"})
+    summary = {"levels": list(SMOOTHING_LEVELS), "eps_by_pulse": eps_by_pulse, "ad_self_check_failed": failed,
+               "pulses": pulses, "rows": len(rows),
                "objective_top": [{"parameter": r.parameter, "normalised": r.normalised,
-                                  "exact_normalised": r.exact_normalised, "resolvable": r.resolvable} for r in obj[:10]],
+                                  "exact_normalised": r.exact_normalised, "resolvable": r.resolvable,
+                                  "ad_checked": r.ad_checked} for r in obj[:10]],
                "resolvable_checks": len(checked), "agree_within_20pct": len(agree)}
     _io.write_json(out / "summary.json", summary)
     return summary
@@ -210,7 +298,9 @@ def agreement(r: Row) -> str:
     """The row's smooth-against-exact check: ``agree`` (AD within 20 % of the exact central
     differences, + 1e-3), ``disagree`` (further apart), ``unresolved`` (the exact differences at
     1 % and 2 % disagree: no check) or ``unchecked`` (no exact differences: the parameter is 0,
-    or its steps leave its range)."""
+    or its steps leave its range); ``ad_failed`` where the AD failed its self-check (not compared)."""
+    if not r.ad_checked:
+        return "ad_failed"
     if not (np.isfinite(r.normalised) and np.isfinite(r.exact_normalised)):
         return "unchecked"
     if not r.resolvable:
@@ -218,8 +308,10 @@ def agreement(r: Row) -> str:
     return "agree" if abs(r.normalised - r.exact_normalised) <= 0.2 * abs(r.exact_normalised) + 1e-3 else "disagree"
 
 
-_MARK = {"agree": "", "disagree": " [AD != exact]", "unresolved": " [exact unresolved]", "unchecked": " [not checked]"}
-_LABEL_COLOUR = {"agree": "black", "disagree": "tab:red", "unresolved": "0.45", "unchecked": "0.45"}
+_MARK = {"agree": "", "disagree": " [AD != exact]", "unresolved": " [exact unresolved]", "unchecked": " [not checked]",
+         "ad_failed": " [AD failed self-check]"}
+_LABEL_COLOUR = {"agree": "black", "disagree": "tab:red", "unresolved": "0.45", "unchecked": "0.45",
+                 "ad_failed": "tab:orange"}
 
 
 def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
@@ -273,7 +365,11 @@ def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
     ax1.set_xlabel("% change of the objective per % change of the parameter")
     ax1.set_title(f"objective (score_plus_hpl_margin): the {len(shown)} largest, ranked", fontsize=10)
     ax1.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.08), frameon=False)
-    M = np.array([[np.nanmean([abs(by[(c, p, prm)].normalised) for p in pulses]) for prm in top] for c in CRITERIA])
+    def mean_abs(c, prm):  # over the pulses whose AD passed its self-check
+        vals = [abs(by[(c, p, prm)].normalised) for p in pulses if by[(c, p, prm)].ad_checked]
+        return np.nanmean(vals) if vals else np.nan
+
+    M = np.array([[mean_abs(c, prm) for prm in top] for c in CRITERIA])
     im = ax2.imshow(np.log10(np.maximum(M, 1e-4)), aspect="auto", cmap="viridis", vmin=-4, vmax=1)
     for i, c in enumerate(CRITERIA):
         for j, prm in enumerate(top):
@@ -284,7 +380,8 @@ def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
                              fontweight="bold")
     ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)
     ax2.set_yticks(range(len(CRITERIA)), CRITERIA, fontsize=8)
-    ax2.set_title(f"each criterion, mean over {len(pulses)} pulse{'s' * (len(pulses) > 1)}: x AD and exact disagree "
+    ax2.set_title(f"each criterion, mean over {len(pulses)} pulse{'s' * (len(pulses) > 1)} (those whose AD passed "
+                  "its self-check): x AD and exact disagree "
                   "(> 20 %), ? exact unresolvable", fontsize=9)
     bar = fig.colorbar(im, ax=ax2)
     bar.set_label("log10 |% change of the criterion per % change of the parameter|")

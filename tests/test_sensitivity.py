@@ -31,6 +31,55 @@ def test_ad_sensitivities_match_exact_central_differences_where_resolvable(sn16)
     assert r.normalised == pytest.approx(r.derivative * r.parameter_value / r.value, rel=1e-12)
     # the smooth values at the documented eps are those of the exact model to a few percent
     assert by[("NIC", "control.Kv")].value == pytest.approx(by[("NIC", "control.Kv")].exact_value, rel=0.05)
+    # SN16 is taken at the smallest smoothing, where its AD passes the self-check
+    assert {r.eps for r in rows} == {0.01} and all(r.ad_checked for r in rows)
+
+
+@pytest.mark.slow
+def test_a_severe_pulse_whose_ad_blows_up_at_the_smallest_smoothing_is_taken_at_the_next():
+    """TR24 at eps 0.01: the AD of the head's rebound velocity is 3e21 % per % where the smooth
+    model's own central differences are of order 1 (the closed loop's tangent grows without
+    bound). The self-check sees it and takes the pulse at 0.03, where every sensitivity is a
+    derivative: each column of the Jacobian equals the smooth model's central differences."""
+    import numpy as np
+
+    from seattune.optimize import sensitivity as S
+    from seattune.pulses import resolve_pulses
+    from seattune.scoring.euroncap import load_protocol
+    from seattune.simulation.batch import evaluate_pulses
+
+    proto = load_protocol("kaya2024")
+    tr24 = resolve_pulses("TR24")[0]
+    limits = evaluate_pulses("semiactive", {}, [tr24], protocol=proto)[0].limits
+    first = S._pulse_sensitivity("semiactive", None, {}, tr24, limits, proto, (0.01,), True)
+    assert not first["passed"] and not first["quantity_ok"][S.CRITERIA.index("vr")]
+    taken = S._pulse_sensitivity("semiactive", None, {}, tr24, limits, proto, (0.01, 0.03), True)
+    assert taken["eps"] == 0.03 and taken["passed"]
+    rows = S.sensitivities("semiactive", {}, [tr24], check_exact=False)
+    assert {r.eps for r in rows} == {0.03} and all(r.ad_checked for r in rows)
+    assert max(abs(r.normalised) for r in rows if np.isfinite(r.normalised)) < 100
+
+
+def test_the_self_check_passes_a_true_derivative_and_fails_a_wrong_or_blown_up_one():
+    """Analytic: f(p) = (p0 p1, p1^2, sin p2); its Jacobian passes, the same Jacobian with one
+    entry twice its value, or one blown up to 1e30, or NaN, fails in that quantity only."""
+    import numpy as np
+
+    from seattune.optimize.sensitivity import _check_direction, _self_check
+
+    def f(p):
+        return np.array([p[0] * p[1], p[1] ** 2, np.sin(p[2])])
+
+    p0 = np.array([1.5, -2.0, 0.7])
+    J = np.array([[p0[1], p0[0], 0.0], [0.0, 2 * p0[1], 0.0], [0.0, 0.0, np.cos(p0[2])]])
+    d = _check_direction(p0)
+    good = _self_check(f, p0, d, f(p0), J @ d)
+    assert good["passed"] and good["quantity_ok"].all()
+    for row, bad_value in ((0, 2.0 * J[0, 0]), (1, 1e30), (2, np.nan)):
+        K = J.copy()
+        K[row, row] = bad_value
+        bad = _self_check(f, p0, d, f(p0), K @ d)
+        assert not bad["passed"] and list(bad["quantity_ok"]) == [i != row for i in range(3)]
 
 
 def test_sensitivity_command_bad_params_file_is_a_one_line_error(tmp_path):

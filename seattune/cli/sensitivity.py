@@ -21,14 +21,15 @@ from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 @click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True, help="Scoring protocol (name or TOML file).")
 @click.option("--no-exact-check", is_flag=True, help="Skip the exact central differences (2 x 2 runs per parameter).")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Worker processes for the exact checks.")
+              help="Worker processes for the pulses' AD and the exact checks.")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
 def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_check, n_jobs, out_dir):
     """Percent change of every criterion, each pulse's points, the weighted score and the
     objective (score_plus_hpl_margin) per percent change of every model parameter: AD through the smooth
-    model at eps = 0.01, checked against exact central differences (sensitivities.csv,
-    ranked.png, summary.json in --out)."""
-    from seattune.optimize.sensitivity import SENSITIVITY_EPS, sensitivities, write_outputs
+    model at the smallest smoothing (0.01, 0.03, 0.1) where each pulse's AD passes its self-check,
+    checked against exact central differences (sensitivities.csv, ranked.png, summary.json in
+    --out)."""
+    from seattune.optimize.sensitivity import sensitivities, write_outputs
     from seattune.pulses.io import resolve_pulses
     from seattune.scoring.euroncap import load_protocol
 
@@ -39,9 +40,18 @@ def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_ch
     rows = sensitivities(seat, values, pulses, controller=controller, protocol=protocol,
                          check_exact=not no_exact_check, n_jobs=n_jobs)
     label = seat if not seat_kind(seat).controlled else f"{seat}:{controller or 'paper'}"
-    summary = write_outputs(rows, out_dir, f"{label}, pulses {', '.join(p.name for p in pulses)}, "
-                                           f"AD at eps = {SENSITIVITY_EPS}" + (f", {params_file}" if params_file else ""))
+    eps = sorted({r.eps for r in rows})
+    names = ", ".join(p.name for p in pulses) if len(pulses) <= 6 else f"{len(pulses)} pulses"
+    summary = write_outputs(rows, out_dir, f"{label}, pulses {names}, AD at eps = "
+                                           f"{' / '.join(f'{e:g}' for e in eps)}" + (f", {params_file}" if params_file else ""))
     click.echo(f"{len(rows)} sensitivities of {label} on {len(pulses)} pulse(s) -> {out_dir}/sensitivities.csv, ranked.png")
+    by_eps = {}
+    for pulse, e in summary["eps_by_pulse"].items():
+        by_eps.setdefault(e, []).append(pulse)
+    click.echo("smoothing: " + "; ".join(f"eps {e:g} on {len(ps)} pulse(s)" for e, ps in sorted(by_eps.items())))
+    if summary["ad_self_check_failed"]:
+        click.echo(f"warning: the AD failed its self-check at every eps on {', '.join(summary['ad_self_check_failed'])}: "
+                   "those rows and the weighted score and objective are not derivatives (ad_self_check = failed)")
     click.echo("objective (score_plus_hpl_margin), % per %, largest first (AD smooth | exact 1 % differences):")
     for r in summary["objective_top"]:
         flag = "" if r["resolvable"] else "  (exact not resolvable)"
