@@ -228,7 +228,8 @@ def figure(per_seed: dict, summary: dict):
     bx.legend(fontsize=7, ncol=2)
     t = summary["trials_per_study"]
     budget = f"{t} trials per study and seed" if isinstance(t, int) else f"{t[0]} passive and {t[1]} semiactive trials a seed"
-    fig.suptitle(f"passive against semiactive (same recliner freedom), {budget}, 1 worker each", fontsize=10)
+    pair = " against ".join(any_fc.studies)  # the study names say what each seat may change
+    fig.suptitle(f"{pair}, {budget}, 1 worker each", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -380,9 +380,9 @@ def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
                              fontweight="bold")
     ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)
     ax2.set_yticks(range(len(CRITERIA)), CRITERIA, fontsize=8)
-    ax2.set_title(f"each criterion, mean over {len(pulses)} pulse{'s' * (len(pulses) > 1)} (those whose AD passed "
-                  "its self-check): x AD and exact disagree "
-                  "(> 20 %), ? exact unresolvable", fontsize=9)
+    ax2.set_title(f"each criterion, mean over the {len(pulses)} pulse{'s' * (len(pulses) > 1)} whose AD passed its "
+                  "self-check\nx: AD and exact disagree (> 20 %) on most pulses; ?: exact unresolvable on most",
+                  fontsize=9)
     bar = fig.colorbar(im, ax=ax2)
     bar.set_label("log10 |% change of the criterion per % change of the parameter|")
     fig.suptitle(title, fontsize=10)

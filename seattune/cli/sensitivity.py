@@ -41,8 +41,8 @@ def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_ch
                          check_exact=not no_exact_check, n_jobs=n_jobs)
     label = seat if not seat_kind(seat).controlled else f"{seat}:{controller or 'paper'}"
     eps = sorted({r.eps for r in rows})
-    names = ", ".join(p.name for p in pulses) if len(pulses) <= 6 else f"{len(pulses)} pulses"
-    summary = write_outputs(rows, out_dir, f"{label}, pulses {names}, AD at eps = "
+    names = f"pulses {', '.join(p.name for p in pulses)}" if len(pulses) <= 6 else f"{len(pulses)} pulses"
+    summary = write_outputs(rows, out_dir, f"{label}, {names}, AD at eps = "
                                            f"{' / '.join(f'{e:g}' for e in eps)}" + (f", {params_file}" if params_file else ""))
     click.echo(f"{len(rows)} sensitivities of {label} on {len(pulses)} pulse(s) -> {out_dir}/sensitivities.csv, ranked.png")
     by_eps = {}
