@@ -154,6 +154,12 @@ _KEPT: dict = {}
 the next pulse's Jacobian builds in about 1 s instead of 6-7 s."""
 
 
+def _pulses_sensitivity(seat, controller, params, jobs, protocol, levels, jit) -> list[dict]:
+    """:func:`_pulse_sensitivity` of each (pulse, limit set) of ``jobs``, in turn, named."""
+    return [{"pulse": pulse.name, **_pulse_sensitivity(seat, controller, params, pulse, limits, protocol, levels, jit)}
+            for pulse, limits in jobs]
+
+
 def _check_direction(p0: np.ndarray) -> np.ndarray:
     """The self-check's fixed direction: every parameter changed by +/- the same fraction of itself."""
     return p0 * np.random.default_rng(0).choice([-1.0, 1.0], size=p0.size)
@@ -193,9 +199,15 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
     bad = [ev for ev in evs if not ev.ok]
     if bad:
         raise RuntimeError("; ".join(f"{ev.pulse}: {ev.error}" for ev in bad))
-    tasks = [delayed(_pulse_sensitivity)(seat, controller, params, pulse, ev.limits, proto, levels, jit)
-             for pulse, ev in zip(pulses, evs)]
-    per_pulse = Parallel(n_jobs=min(n_jobs, len(tasks)))(tasks) if n_jobs > 1 else [t[0](*t[1], **t[2]) for t in tasks]
+    jobs = [(pulse, ev.limits) for pulse, ev in zip(pulses, evs)]
+    workers = max(1, min(n_jobs, len(jobs)))
+    if workers == 1:
+        per_pulse = _pulses_sensitivity(seat, controller, params, jobs, proto, levels, jit)
+    else:  # one task a worker: loky restarts a worker whose memory grew between tasks (the graphs do)
+        parts = Parallel(n_jobs=workers)(delayed(_pulses_sensitivity)(seat, controller, params, jobs[i::workers], proto,
+                                                                      levels, jit) for i in range(workers))
+        by_pulse = {r["pulse"]: r for part in parts for r in part}
+        per_pulse = [by_pulse[pulse.name] for pulse, _ in jobs]
     weights = np.full(len(pulses), 1.0 / len(pulses))
     keys = [ev.pulse for ev in evs]
     values = [r["values"] for r in per_pulse]

@@ -124,3 +124,16 @@ def test_ranked_figure_is_scaled_by_the_bars_not_by_unresolvable_noise():
     assert -0.06 < lo < -0.05 and 0.03 < hi < 0.04
     labels = {t.get_text(): t.get_color() for t in ax.get_yticklabels()}
     assert labels == {"p.big": "black", "p.noisy [exact unresolved]": "0.45", "p.off [AD != exact]": "tab:red"}
+
+
+@pytest.mark.slow
+def test_worker_processes_give_the_single_process_sensitivities():
+    """--n-jobs 2 spreads the pulses over two processes, a task each; the rows are those of one
+    process, in the same order, bit for bit."""
+    from seattune.optimize.sensitivity import sensitivities
+    from seattune.pulses import resolve_pulses
+
+    pulses = resolve_pulses("SN9,SN13")
+    key = lambda rows: [(r.quantity, r.pulse, r.parameter, r.derivative, r.eps, r.ad_checked) for r in rows]
+    assert key(sensitivities("semiactive", {}, pulses, check_exact=False, n_jobs=2)) == \
+        key(sensitivities("semiactive", {}, pulses, check_exact=False, n_jobs=1))
