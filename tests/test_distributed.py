@@ -204,6 +204,7 @@ def dask_cluster():
     except Exception as exc:  # noqa: BLE001 -- any failure to start is a reason to skip, given
         pytest.skip(f"Dask LocalCluster could not be started: {type(exc).__name__}: {exc}")
     client = Client(cluster)
+    client.wait_for_workers(2, timeout=120)  # on a loaded machine the second may come up late
     try:
         yield cluster, client
     finally:
