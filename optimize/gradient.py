@@ -166,16 +166,28 @@ def _run_levels(study, storage_url, hybrid, schedule, max_iterations, jit, allow
                 timeout_s):
     import time
 
+    from seattune.optimize.report import paper_trial
+
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
 
     ostudy, design, origin = prepare(study, storage_url, hybrid, allow_changed_problem)
     problem = TuningProblem(study)
     sign = -1.0 if study.objectives[0].direction == "maximize" else 1.0
     box = UnitBox(study)
-    lo, span, to_design = box.lo, box.span, box.design
+    lo, span = box.lo, box.span
     u = box.unit(design)
+    inside = all(v.lower <= design[v.name] <= v.upper for v in study.variables)
+    u_start = u.copy()
+    # the start is the design itself, not its round trip through the unit box (a log variable's
+    # 250 would come back as 249.99999999999994)
+    to_design = lambda w: dict(design) if inside and np.array_equal(w, u_start) else box.design(w)
     ev = problem.evaluate(to_design(u))
     current = (violation(problem, ev.constraints), sign * ev.values[0])
+    if inside and origin.startswith("model defaults") and paper_trial(ostudy.get_trials(deepcopy=False)) is None:
+        # the paper's design evaluated first in a study: the trial reports compare against (as
+        # the trust region and the black-box runs record it)
+        record_trial(ostudy, study, problem, design, ev, {"origin": "paper", "start": origin,
+                                                          "pulses": compact_pulses(ev)})
     echo(f"start ({origin}): exact objective {ev.values[0]:.6f}, violation {current[0]:.4g}")
     history, best_trial, last_trial = [], None, None
     for eps in schedule:

@@ -121,7 +121,8 @@ def test_a_stop_signal_stops_every_worker_and_fails_their_trials_with_the_reason
 def test_a_stop_signal_during_the_smooth_build_stops_the_gradient_run_in_one_line(tmp_path, solver):
     """SIGTERM while the smooth objective is being built (C++: the signal waits for Python): the
     run stops before its first iterate with exit status 2 and one line naming the signal and
-    where the iterates are kept, no traceback, and no trial recorded."""
+    where the iterates are kept, no traceback, and no trial recorded but the start's (the paper's
+    design, evaluated before the build)."""
     name = f"stop{solver}"
     f = tmp_path / f"{name}.toml"
     f.write_text(small_study_text(name, 2, parameters=("control.Kv", "control.K_MR")))
@@ -139,7 +140,8 @@ def test_a_stop_signal_during_the_smooth_build_stops_the_gradient_run_in_one_lin
     error_lines = [line for line in err.splitlines() if line.startswith("Error:")]
     assert len(error_lines) == 1 and "interrupted by SIGTERM" in error_lines[0], err
     assert "every iterate evaluated so far is kept in" in error_lines[0] and "iteration 1" not in out
-    assert not _trials(tmp_path / name / "journal.log", name)  # stopped before its first iterate: no trial
+    trials = _trials(tmp_path / name / "journal.log", name)  # stopped before its first iterate
+    assert [t.user_attrs["origin"] for t in trials] == ["paper"] and trials[0].state.name == "COMPLETE"
 
 
 @pytest.mark.slow

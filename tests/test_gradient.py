@@ -75,6 +75,10 @@ def test_each_level_is_recorded_and_accepted_only_if_the_exact_objective_improve
     problem = TuningProblem(load_study(f))
     start = problem.evaluate({"control.Kv": 250.0, "control.K_MR": 0.005})
     current = (violation(problem, start.constraints), -start.values[0])
+    # the start, the paper's design, is the study's first trial, as a black-box run records it
+    assert st.trials[0].user_attrs["origin"] == "paper" and st.trials[0].params == {"control.Kv": 250.0,
+                                                                                   "control.K_MR": 0.005}
+    assert st.trials[0].values[0] == start.values[0]
     for t in levels:
         again = problem.evaluate(dict(t.params))  # the recorded value is the exact model's
         assert again.values[0] == t.values[0]
