@@ -3,10 +3,16 @@
 For one seat (and controller), a parameter set and a pulse set: the derivative of every
 criterion of every pulse, of each pulse's Euro NCAP points, of the weighted score and of the
 study objective (``score_plus_hpl_margin``, kind ``score_margin``: the score plus 0.1 x the headroom below the HPLs, uniform
-pulse weights, the shipped objective) with respect to every model parameter, by reverse-mode AD
-through the smooth model (the model with the smoothing width as an input,
-``ModelOptions(smoothing_input=True)``) at the small smoothing :data:`SENSITIVITY_EPS`,
-normalised as percent change per percent change, ``(dy/dp) p / y``.
+pulse weights, the shipped objective) with respect to every model and controller parameter, by
+reverse-mode AD through the smooth model (the model with the smoothing width as an input,
+``ModelOptions(smoothing_input=True)``), normalised as percent change per percent change,
+``(dy/dp) p / y``. Each pulse is taken at the smallest smoothing width of
+:data:`SMOOTHING_LEVELS` at which its AD is a derivative at all: along a fixed random
+direction the AD directional derivative of every quantity must equal the smooth model's own
+central difference (:func:`_self_check`). Every row carries the pulse's width and whether the
+pulse passed (a pulse that fails at every width has all its rows marked); the weighted score and
+objective sum the pulses at their widths (their rows carry the largest width) and pass only if
+every pulse does.
 
 Each is checked against central differences of the EXACT model (hard switches) at relative
 steps of 1 % and 2 % of the parameter: the exact derivative is called *resolvable* where the
@@ -26,6 +32,7 @@ import numpy as np
 
 from seattune.optimize.smooth_objective import (_smooth_criteria, _smooth_margin, _smooth_model, _smooth_score,
                                                 smooth_trajectory)
+from seattune.errors import SimulationError
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL, load_protocol
 from seattune.simulation.batch import evaluate_pulses
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
@@ -198,7 +205,7 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
     evs = evaluate_pulses(seat, params, pulses, protocol=proto, controller=controller, n_jobs=n_jobs)
     bad = [ev for ev in evs if not ev.ok]
     if bad:
-        raise RuntimeError("; ".join(f"{ev.pulse}: {ev.error}" for ev in bad))
+        raise SimulationError("; ".join(f"{ev.pulse}: {ev.error}" for ev in bad))
     jobs = [(pulse, ev.limits) for pulse, ev in zip(pulses, evs)]
     workers = max(1, min(n_jobs, len(jobs)))
     if workers == 1:
@@ -217,7 +224,7 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
     for pulse, r in zip(keys, per_pulse):
         for k, c in enumerate([*CRITERIA, "points"]):
             smooth[(c, pulse)], deriv[(c, pulse)] = r["values"][k], r["jacobian"][k]
-            eps_of[(c, pulse)], ok_of[(c, pulse)] = r["eps"], bool(r["quantity_ok"][k])
+            eps_of[(c, pulse)], ok_of[(c, pulse)] = r["eps"], r["passed"]
     all_ok = all(r["passed"] for r in per_pulse)
     eps_range = (min(r["eps"] for r in per_pulse), max(r["eps"] for r in per_pulse))
     smooth[("score", "weighted")] = sum(w * v[n] for w, v in zip(weights, values))
@@ -266,8 +273,8 @@ HEADER = ["quantity", "pulse", "parameter", "unit", "parameter_value", "value", 
 
 
 def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
-    """sensitivities.csv, ranked.png (the objective's and the score's top parameters, and a
-    criteria x parameters map) and summary.json."""
+    """sensitivities.csv, ranked.png (the objective's top parameters, and a criteria x
+    parameters map) and summary.json."""
     from pathlib import Path
 
     import matplotlib
@@ -392,9 +399,10 @@ def plot_ranked(rows: list[Row], title: str, n_top: int = 20):
                              fontweight="bold")
     ax2.set_xticks(range(len(top)), top, rotation=70, ha="right", fontsize=7)
     ax2.set_yticks(range(len(CRITERIA)), CRITERIA, fontsize=8)
-    ax2.set_title(f"each criterion, mean over the {len(pulses)} pulse{'s' * (len(pulses) > 1)} whose AD passed its "
-                  "self-check\nx: AD and exact disagree (> 20 %) on most pulses; ?: exact unresolvable on most",
-                  fontsize=9)
+    passed = sum(all(r.ad_checked for r in rows if r.pulse == p) for p in pulses)
+    ax2.set_title(f"each criterion, mean over the {passed} of {len(pulses)} pulse{'s' * (len(pulses) > 1)} whose AD "
+                  "passed its self-check\nx: AD and exact disagree (> 20 %) on most pulses; ?: exact unresolvable on "
+                  "most", fontsize=9)
     bar = fig.colorbar(im, ax=ax2)
     bar.set_label("log10 |% change of the criterion per % change of the parameter|")
     fig.suptitle(title, fontsize=10)

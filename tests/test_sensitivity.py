@@ -137,3 +137,12 @@ def test_worker_processes_give_the_single_process_sensitivities():
     key = lambda rows: [(r.quantity, r.pulse, r.parameter, r.derivative, r.eps, r.ad_checked) for r in rows]
     assert key(sensitivities("semiactive", {}, pulses, check_exact=False, n_jobs=2)) == \
         key(sensitivities("semiactive", {}, pulses, check_exact=False, n_jobs=1))
+
+
+def test_an_output_folder_that_cannot_be_created_is_refused_before_any_run(tmp_path):
+    """--out inside a regular file could only fail at the end (466 s on all pulses): refused at once."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    r = CliRunner().invoke(cli, ["sensitivity", "--pulses", "SN16", "--out", str(blocker / "sub")])
+    assert r.exit_code == 2 and "--out" in r.output and "not a folder" in r.output, r.output
+    assert not (blocker.parent / "sub").exists()

@@ -66,6 +66,19 @@ def check_output_file(ctx, param, value):
     return value
 
 
+def check_output_dir(ctx, param, value):
+    """An output-folder option's callback: refused at once, before any simulation runs, where the
+    path or the nearest of its parents that exists is not a folder (it could never be created)."""
+    if value is not None:
+        path = Path(value)
+        existing = next((q for q in (path, *path.parents) if q.exists()), None)
+        if existing is not None and not existing.is_dir():
+            what = "is" if existing == path else f"is inside {str(existing)!r}, which is"
+            raise click.BadParameter(f"{str(value)!r} {what} not a folder: expected a folder to write into",
+                                     param=param)
+    return value
+
+
 SEAT = click.option("--seat", type=click.Choice(list(SEATS)), default="passive", show_default=True,
                     help="Seat model: " + "; ".join(f"{k.name}, {k.description}" for k in SEATS.values()) + ".")
 PARAMS = click.option("--params", "params_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),

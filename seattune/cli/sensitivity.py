@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import CONTROLLER, PARAMS, check_controller, read_params
+from seattune.cli._common import CONTROLLER, PARAMS, check_controller, check_output_dir, read_params
 from seattune.model.seats import SEATS, seat_kind
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
@@ -19,13 +19,16 @@ from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 @click.option("--pulses", "pulse_spec", default="SN16,TR24", show_default=True,
               help="Pulse set (names, numbers, 'all', a CSV or folder); the objective weighs them uniformly.")
 @click.option("--protocol", default=DEFAULT_PROTOCOL, show_default=True, help="Scoring protocol (name or TOML file).")
-@click.option("--no-exact-check", is_flag=True, help="Skip the exact central differences (2 x 2 runs per parameter).")
+@click.option("--no-exact-check", is_flag=True,
+              help="Skip the exact central differences (4 runs of the whole pulse set per parameter).")
 @click.option("--n-jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Worker processes for the pulses' AD and the exact checks.")
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              callback=check_output_dir,
+              help="Folder for sensitivities.csv, ranked.png and summary.json (created if missing).")
 def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_check, n_jobs, out_dir):
     """Percent change of every criterion, each pulse's points, the weighted score and the
-    objective (score_plus_hpl_margin) per percent change of every model parameter: AD through the smooth
+    objective (score_plus_hpl_margin) per percent change of every model and controller parameter: AD through the smooth
     model at the smallest smoothing (0.01, 0.03, 0.1) where each pulse's AD passes its self-check,
     checked against exact central differences (sensitivities.csv, ranked.png, summary.json in
     --out)."""
@@ -54,6 +57,9 @@ def sensitivity(seat, controller, params_file, pulse_spec, protocol, no_exact_ch
                    "those rows and the weighted score and objective are not derivatives (ad_self_check = failed)")
     click.echo("objective (score_plus_hpl_margin), % per %, largest first (AD smooth | exact 1 % differences):")
     for r in summary["objective_top"]:
+        if no_exact_check:
+            click.echo(f"  {r['parameter']:<32} {r['normalised']:+.4f} | not checked (--no-exact-check)")
+            continue
         flag = "" if r["resolvable"] else "  (exact not resolvable)"
         click.echo(f"  {r['parameter']:<32} {r['normalised']:+.4f} | {r['exact_normalised']:+.4f}{flag}")
     if not no_exact_check:
