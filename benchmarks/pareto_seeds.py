@@ -14,6 +14,9 @@ The committed result (``results/pareto/seeds/``), from the repository root:
     python -m seattune.benchmarks.pareto_seeds --runs /tmp/pareto_seeds --seeds 31,32,33 --trials 720 \
         --run --out results/pareto/seeds
 
+The controller-only study against the passive one (``results/pareto/seeds_controller_only/``):
+``--studies studies/pareto_passive.toml studies/pareto_semiactive.toml``, the same seeds and trials.
+
 ``--run`` runs the missing studies first (``seattune tune STUDY --seed S --n-trials N --results
 RUNS/seed-S``; a study already there resumes); without it only the analysis runs.
 """
