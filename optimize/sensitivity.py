@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from seattune.errors import SimulationError
 from seattune.optimize.smooth_objective import (_smooth_criteria, _smooth_margin, _smooth_model, _smooth_score,
                                                 smooth_trajectory)
-from seattune.errors import SimulationError
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL, load_protocol
 from seattune.simulation.batch import evaluate_pulses
 from seattune.simulation.simulator import SimulationOptions, Simulator, floor_velocity, pulse_inputs
@@ -226,13 +226,13 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
             smooth[(c, pulse)], deriv[(c, pulse)] = r["values"][k], r["jacobian"][k]
             eps_of[(c, pulse)], ok_of[(c, pulse)] = r["eps"], r["passed"]
     all_ok = all(r["passed"] for r in per_pulse)
-    eps_range = (min(r["eps"] for r in per_pulse), max(r["eps"] for r in per_pulse))
+    widest = max(r["eps"] for r in per_pulse)
     smooth[("score", "weighted")] = sum(w * v[n] for w, v in zip(weights, values))
     deriv[("score", "weighted")] = sum(w * J[n] for w, J in zip(weights, jacs))
     smooth[("objective", "weighted")] = sum(w * (v[n] + MARGIN_WEIGHT * v[n + 1]) for w, v in zip(weights, values))
     deriv[("objective", "weighted")] = sum(w * (J[n] + MARGIN_WEIGHT * J[n + 1]) for w, J in zip(weights, jacs))
     for key in (("score", "weighted"), ("objective", "weighted")):
-        eps_of[key], ok_of[key] = eps_range[1], all_ok
+        eps_of[key], ok_of[key] = widest, all_ok
     exact0 = _exact_quantities(evs, weights, proto)
     fd = {h: {} for h in REL_STEPS}
     if check_exact:
