@@ -39,8 +39,8 @@ def test_ad_sensitivities_match_exact_central_differences_where_resolvable(sn16)
 def test_a_severe_pulse_whose_ad_blows_up_at_the_smallest_smoothing_is_taken_at_the_next():
     """TR24 at eps 0.01: the AD of the head's rebound velocity is 3e21 % per % where the smooth
     model's own central differences are of order 1 (the closed loop's tangent grows without
-    bound). The self-check sees it and takes the pulse at 0.03, where every sensitivity is a
-    derivative: each column of the Jacobian equals the smooth model's central differences."""
+    bound). The self-check sees it; at 0.03 the pulse passes and every sensitivity is below 100 %
+    per %."""
     import numpy as np
 
     from seattune.optimize import sensitivity as S
@@ -53,11 +53,13 @@ def test_a_severe_pulse_whose_ad_blows_up_at_the_smallest_smoothing_is_taken_at_
     limits = evaluate_pulses("semiactive", {}, [tr24], protocol=proto)[0].limits
     first = S._pulse_sensitivity("semiactive", None, {}, tr24, limits, proto, (0.01,), True)
     assert not first["passed"] and not first["quantity_ok"][S.CRITERIA.index("vr")]
+    assert abs(first["jacobian"][S.CRITERIA.index("vr")] @ np.ones(first["jacobian"].shape[1])) > 1e10
     taken = S._pulse_sensitivity("semiactive", None, {}, tr24, limits, proto, (0.01, 0.03), True)
-    assert taken["eps"] == 0.03 and taken["passed"]
-    rows = S.sensitivities("semiactive", {}, [tr24], check_exact=False)
-    assert {r.eps for r in rows} == {0.03} and all(r.ad_checked for r in rows)
-    assert max(abs(r.normalised) for r in rows if np.isfinite(r.normalised)) < 100
+    assert taken["eps"] == 0.03 and taken["passed"] and taken["quantity_ok"].all()  # the first level that passes
+    model = S._smooth_model("semiactive", None)
+    p0 = np.array(model.parameter_set({"smoothing.eps": 0.03}).vector())[: taken["jacobian"].shape[1]]
+    normalised = taken["jacobian"] * p0 / taken["values"][:, None]  # % per %, every quantity and parameter
+    assert np.abs(normalised[np.isfinite(normalised)]).max() < 100
 
 
 def test_the_self_check_passes_a_true_derivative_and_fails_a_wrong_or_blown_up_one():
