@@ -269,7 +269,11 @@ def sensitivities(seat: str, params: dict, pulses, *, controller: str | None = N
 
 
 HEADER = ["quantity", "pulse", "parameter", "unit", "parameter_value", "value", "exact_value", "derivative",
-          "normalised_pct_per_pct", "exact_normalised_pct_per_pct", "exact_resolvable", "eps", "ad_self_check"]
+          "normalised_pct_per_pct", "exact_normalised_pct_per_pct", "exact_resolvable", "eps", "ad_self_check",
+          "check"]
+"""The CSV's columns; ``check`` is :func:`agreement`'s verdict (``exact_resolvable`` is False
+both where the exact differences are unresolvable and where there are none: ``check`` tells
+them apart)."""
 
 
 def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
@@ -290,7 +294,8 @@ def write_outputs(rows: list[Row], out_dir, title: str) -> dict:
     _io.write_csv(out / "sensitivities.csv", HEADER,
                   [[fmt(getattr(r, f)) for f in ("quantity", "pulse", "parameter", "unit", "parameter_value", "value",
                                                  "exact_value", "derivative", "normalised", "exact_normalised",
-                                                 "resolvable", "eps")] + ["passed" if r.ad_checked else "failed"]
+                                                 "resolvable", "eps")] + ["passed" if r.ad_checked else "failed",
+                                                                          agreement(r)]
                    for r in rows])
     obj = sorted((r for r in rows if r.quantity == "objective" and np.isfinite(r.normalised)),
                  key=lambda r: -abs(r.normalised))

@@ -148,3 +148,25 @@ def test_an_output_folder_that_cannot_be_created_is_refused_before_any_run(tmp_p
     r = CliRunner().invoke(cli, ["sensitivity", "--pulses", "SN16", "--out", str(blocker / "sub")])
     assert r.exit_code == 2 and "--out" in r.output and "not a folder" in r.output, r.output
     assert not (blocker.parent / "sub").exists()
+
+
+def test_the_csv_says_each_rows_check_apart_from_resolvable(tmp_path):
+    """exact_resolvable is False both for unresolvable and for absent exact differences; the
+    check column tells them apart (agreement's verdict)."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from seattune.optimize.sensitivity import CRITERIA, write_outputs
+
+    rows = [_row("p.big", -0.05, -0.048, True), _row("p.noisy", 0.02, -1.0, False),
+            _row("p.none", 0.01, float("nan"), False)]
+    rows += [_row(r.parameter, r.normalised, r.exact_normalised, r.resolvable, quantity=c, pulse="SN16")
+             for r in rows[:3] for c in CRITERIA]
+    write_outputs(rows, tmp_path, "constructed")
+    got = {(r["quantity"], r["parameter"]): (r["exact_resolvable"], r["check"])
+           for r in csv.DictReader(open(tmp_path / "sensitivities.csv"))}
+    assert got[("objective", "p.big")] == ("True", "agree")
+    assert got[("objective", "p.noisy")] == ("False", "unresolved")
+    assert got[("objective", "p.none")] == ("False", "unchecked")
