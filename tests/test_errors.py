@@ -295,3 +295,18 @@ def test_a_loaded_packaged_protocol_reaches_worker_processes_from_any_directory(
     one = evaluate_pulses("passive", {}, pulses, protocol=protocol, n_jobs=1)
     assert [ev.score["points"] for ev in two] == [ev.score["points"] for ev in one]
     assert [ev.criteria["NIC"] for ev in two] == [ev.criteria["NIC"] for ev in one]
+
+
+@pytest.mark.parametrize("args", [
+    ["mechanisms", "--pulses", "SN16", "--out"],
+    ["simulate", "--pulse", "SN16", "--out"],
+    ["pulses", "export", "--out"],
+    ["tune", "studies/quickstart.toml", "--results"],
+    ["calibrate", "studies/calibration.toml", "--results"],
+])
+def test_an_output_folder_inside_a_file_is_refused_before_anything_runs(tmp_path, args):
+    """Every command's output folder goes through one check (cli._common.check_output_dir)."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    r = CliRunner().invoke(cli, [*args, str(blocker / "sub")])
+    assert r.exit_code == 2 and "not a folder" in r.output and "Traceback" not in r.output, r.output

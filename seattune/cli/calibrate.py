@@ -7,10 +7,12 @@ from pathlib import Path
 
 import click
 
+from seattune.cli._common import check_output_dir
+
 
 @click.command("calibrate")
 @click.argument("study_file", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@click.option("--results", "results_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+@click.option("--results", "results_dir", type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir, required=True,
               help="Folder for the report, the log and the fitted parameter file (calibrated.toml).")
 @click.option("--write-defaults", is_flag=True,
               help="Also replace the model's default parameter file (model/calibrated.toml) with the fit.")

@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING
 
 import click
 
+from seattune.cli._common import check_output_dir
+
 from seattune._io import save_figure, write_csv
 from seattune.errors import InputError
 
@@ -55,7 +57,7 @@ def damper() -> None:
               help="Frequency f of the motion, in Hz (> 0).")
 @click.option("--voltage", "voltages", callback=_voltage_list, required=True,
               help="Constant damper voltage(s) in V, comma-separated, within [u_min, u_max].")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir, required=True,
               help="Output folder (created if missing).")
 @click.option("--cycles", type=click.IntRange(min=1), default=3, show_default=True,
               help="Number of periods simulated (the plots show the last one).")

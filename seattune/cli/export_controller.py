@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import PARAMS, POSITIVE, read_params
+from seattune.cli._common import PARAMS, POSITIVE, check_output_dir, read_params
 
 
 @click.command("export-controller")
@@ -15,7 +15,7 @@ from seattune.cli._common import PARAMS, POSITIVE, read_params
 @click.option("--control-period", "period", type=POSITIVE, default=None,
               help="Control period (s), compiled in; 1e-5 to 1e-2 (model/codegen.py says why) "
                    "[default: the simulation's, 1e-4 s].")
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
               help="Folder for the C files (header, wrapper, CasADi code, main.c, Makefile, controller.json).")
 @click.option("--force", is_flag=True, help="Replace files of an earlier export in --out (refused without it).")
 def export_controller(params_file, controller, period, out_dir, force):

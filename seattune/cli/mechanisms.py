@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import OCCUPANT
+from seattune.cli._common import OCCUPANT, check_output_dir
 
 
 def _fmt(v, spec=".3g"):
@@ -17,7 +17,7 @@ def _fmt(v, spec=".3g"):
 @click.option("--pulses", "pulse_spec", default="SN16,TR24", show_default=True,
               help="Pulse set: all, names or numbers (SN16,TR24,3), a CSV, a folder or a TOML list.")
 @OCCUPANT
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
               help="Output folder: mechanisms.csv and mechanisms.json.")
 def mechanisms(pulse_spec, occupant, out_dir):
     """Measure the mechanisms the paper describes (Sections 4.1.1 and 6) on both seats.

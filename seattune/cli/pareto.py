@@ -10,13 +10,15 @@ from pathlib import Path
 
 import click
 
+from seattune.cli._common import check_output_dir
+
 from seattune.cli.tune import RESULTS, STORAGE
 from seattune.optimize.front_comparison import OPTUNA_NSGA_POPULATION
 
 
 @click.command("pareto")
 @click.argument("studies", nargs=-1, required=True)
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
               help="Folder for <study>_front.csv, fronts.png, front_comparison.{csv,png}, "
                    "hypervolume_history.{csv,png} and summary.json.")
 @click.option("--reference", default=None,

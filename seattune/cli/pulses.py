@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import check_output_file
+from seattune.cli._common import check_output_dir, check_output_file
 from seattune.errors import InputError
 from seattune.pulses import Pulse, pulse_metrics, resolve_pulses, write_pulse_csv
 from seattune.pulses.library import G, check_rate
@@ -70,7 +70,7 @@ def _file_stem(name: str) -> str:
 
 
 @pulses.command("export")
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
               help="Folder to write <NAME>.csv files into (created if missing).")
 @_rate_option
 @_spec_option

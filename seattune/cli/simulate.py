@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import CONTROLLER, OCCUPANT, PARAMS, SEAT, FiniteFloat, check_controller, read_params
+from seattune.cli._common import CONTROLLER, FiniteFloat, OCCUPANT, PARAMS, SEAT, check_controller, check_output_dir, read_params
 from seattune.model.seats import SEATS
 from seattune.scoring.euroncap import DEFAULT_PROTOCOL
 
@@ -38,7 +38,7 @@ def _check_step(step_s: float) -> float:
 @click.option("--pulse-file", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="User pulse CSV (time_s,accel_m_s2 or time_s,accel_g).")
 @PARAMS
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
               help="Output folder: timeseries.csv, criteria.json and figures.")
 @click.option("--step", "step_s", type=FiniteFloat(1e-6, 1e-4), default=1e-4, show_default=True,
               callback=lambda ctx, param, value: _check_step(value),

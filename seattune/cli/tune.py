@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import FiniteFloat, check_storage
+from seattune.cli._common import FiniteFloat, check_output_dir, check_storage
 
-RESULTS = click.option("--results", "results_dir", type=click.Path(file_okay=False, path_type=Path),
+RESULTS = click.option("--results", "results_dir", type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
                        default=None,
                        help="Results folder; the default storage is <results>/<study>/journal.log. Default: the "
                             "'results' folder beside the study file's 'studies' folder (or beside the study "

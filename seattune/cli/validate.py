@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from seattune.cli._common import OCCUPANT, PARAMS
+from seattune.cli._common import OCCUPANT, PARAMS, check_output_dir
 from seattune.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -20,7 +20,7 @@ log = logging.getLogger(__name__)
 T1_ACCEL = click.option("--t1-accel", "t1_file", required=True,
                         type=click.Path(exists=True, dir_okay=False, path_type=Path),
                         help="T1 pulse CSV: time_s,t1_ax_m_s2 (T1 x acceleration, forward positive).")
-OUT = click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+OUT = click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path), callback=check_output_dir,
                    help="Output folder.")
 
 
